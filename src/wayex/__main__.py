@@ -1,0 +1,3 @@
+from wayex.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,87 @@
+"""A replay buffer that stores the waypoint value of every transition at collection time."""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.vec_env import VecNormalize
+
+
+class WaypointReplayBufferSamples(NamedTuple):
+    """SB3's ``ReplayBufferSamples`` plus the waypoint values of both ends of each transition."""
+
+    observations: th.Tensor
+    actions: th.Tensor
+    next_observations: th.Tensor
+    dones: th.Tensor
+    rewards: th.Tensor
+    discounts: th.Tensor | None
+    waypoint_values: th.Tensor
+    """Eq. 3 of the state the transition reached, s_{n+1}; shape (B, 1)."""
+    waypoint_values_prev: th.Tensor
+    """Eq. 3 of the state the transition left, s_n; shape (B, 1)."""
+
+
+class WaypointReplayBuffer(ReplayBuffer):
+    """SB3 replay buffer that also keeps ``info["waypoint_value"]`` and ``info["waypoint_value_prev"]``.
+
+    Values are read once, when the transition is added, so later growth of the thresholds does not
+    rewrite history (as in Alg. 1, where r is computed during the roll-out).
+    Takes the same arguments as :class:`stable_baselines3.common.buffers.ReplayBuffer`.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.waypoint_values = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
+        self.waypoint_values_prev = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
+
+    def add(
+        self,
+        obs: np.ndarray,
+        next_obs: np.ndarray,
+        action: np.ndarray,
+        reward: np.ndarray,
+        done: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        try:
+            values = [info["waypoint_value"] for info in infos]
+            prev = [info["waypoint_value_prev"] for info in infos]
+        except KeyError:
+            raise KeyError(
+                "WaypointReplayBuffer needs info['waypoint_value'] from every step: wrap the env in WaypointRewardWrapper"
+            ) from None
+        self.waypoint_values[self.pos] = np.asarray(values, dtype=np.float32)
+        self.waypoint_values_prev[self.pos] = np.asarray(prev, dtype=np.float32)
+        super().add(obs, next_obs, action, reward, done, infos)
+
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> WaypointReplayBufferSamples:
+        env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
+        base = self._samples_at(batch_inds, env_indices, env)
+        return WaypointReplayBufferSamples(
+            *base,
+            waypoint_values=self.to_torch(self.waypoint_values[batch_inds, env_indices].reshape(-1, 1)),
+            waypoint_values_prev=self.to_torch(self.waypoint_values_prev[batch_inds, env_indices].reshape(-1, 1)),
+        )
+
+    def _samples_at(
+        self, batch_inds: np.ndarray, env_indices: np.ndarray, env: VecNormalize | None
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor, th.Tensor, None]:
+        # Same as ReplayBuffer._get_samples, but with the env indices given so that the waypoint
+        # values come from the same (step, env) cells as the rest of the transition.
+        if self.optimize_memory_usage:
+            next_obs = self._normalize_obs(self.observations[(batch_inds + 1) % self.buffer_size, env_indices, :], env)
+        else:
+            next_obs = self._normalize_obs(self.next_observations[batch_inds, env_indices, :], env)
+        data = (
+            self._normalize_obs(self.observations[batch_inds, env_indices, :], env),
+            self.actions[batch_inds, env_indices, :],
+            next_obs,
+            (self.dones[batch_inds, env_indices] * (1 - self.timeouts[batch_inds, env_indices])).reshape(-1, 1),
+            self._normalize_reward(self.rewards[batch_inds, env_indices].reshape(-1, 1), env),
+        )
+        obs, actions, next_o, dones, rewards = map(self.to_torch, data)
+        return obs, actions, next_o, dones, rewards, None

@@ -1,0 +1,92 @@
+"""The WayEx critic target R = max(r, gamma * critic(s')) of Alg. 1 / §III-D, written once.
+
+Every algorithm that carries WayEx (SAC now; TD3, DDPG and TQC share it) computes its own next-state
+value V'(s') (with its own entropy term, clipping or quantiles) and passes it here.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+
+import torch as th
+
+
+class TargetMode(str, Enum):
+    """How the waypoint value and the critic are combined. The paper does not say (docs/design.md).
+
+    ``bound``: ``y = r + gamma (1 - d) max(W(s'), V'(s'))``, i.e. the Bellman target
+    ``r + gamma (1 - d) V'(s')`` lower-bounded by the waypoint floor ``r + gamma (1 - d) W(s')``,
+    where W(s') is Eq. 3 of the state the transition reaches. The floor is what following the demo
+    from s' would return, so it is a sound lower bound of Q(s, a), and it depends on the action
+    through s'.
+
+    ``paper``: Alg. 1 literally, ``y = max(W(s), gamma (1 - d) V'(s'))`` with W(s) the waypoint
+    value of the state the transition leaves. It has no -1 step cost, so where the floor is not
+    active the critic only discounts and drifts upward (seen: -42 to -4), and the floor W(s) is the
+    same for every action.
+    """
+
+    BOUND = "bound"
+    PAPER = "paper"
+
+
+def waypoint_floor(
+    mode: TargetMode | str,
+    *,
+    rewards: th.Tensor,
+    dones: th.Tensor,
+    discounts: th.Tensor | float,
+    waypoint_values: th.Tensor,
+    waypoint_values_prev: th.Tensor,
+) -> th.Tensor:
+    """The waypoint part of the target: what the critic learns alone during the warm-up.
+
+    :param mode: the reading of Alg. 1.
+    :param rewards: task rewards r, shape (B, 1).
+    :param dones: 1 for true terminations (not time-outs), shape (B, 1).
+    :param discounts: gamma (or gamma^n for n-step buffers).
+    :param waypoint_values: W(s_{n+1}), shape (B, 1).
+    :param waypoint_values_prev: W(s_n), shape (B, 1).
+    """
+    if TargetMode(mode) is TargetMode.BOUND:
+        return rewards + (1.0 - dones) * discounts * waypoint_values
+    return waypoint_values_prev
+
+
+def wayex_target(
+    mode: TargetMode | str,
+    *,
+    rewards: th.Tensor,
+    dones: th.Tensor,
+    discounts: th.Tensor | float,
+    next_values: th.Tensor,
+    waypoint_values: th.Tensor,
+    waypoint_values_prev: th.Tensor,
+    warming_up: bool,
+) -> th.Tensor:
+    """The critic target of WayEx for a batch.
+
+    :param mode: the reading of Alg. 1 (:class:`TargetMode`).
+    :param rewards: task rewards r, shape (B, 1).
+    :param dones: 1 for true terminations, shape (B, 1).
+    :param discounts: gamma (or per-sample discounts).
+    :param next_values: the algorithm's V'(s') from its target networks (SAC: min of the target
+        critics minus the entropy term), shape (B, 1).
+    :param waypoint_values: W(s_{n+1}), shape (B, 1).
+    :param waypoint_values_prev: W(s_n), shape (B, 1).
+    :param warming_up: during the first updates (Alg. 1: 1000 steps) the critic learns from the
+        waypoint floor alone.
+    """
+    floor = waypoint_floor(
+        mode,
+        rewards=rewards,
+        dones=dones,
+        discounts=discounts,
+        waypoint_values=waypoint_values,
+        waypoint_values_prev=waypoint_values_prev,
+    )
+    if warming_up:
+        return floor
+    if TargetMode(mode) is TargetMode.BOUND:
+        return th.maximum(floor, rewards + (1.0 - dones) * discounts * next_values)
+    return th.maximum(floor, (1.0 - dones) * discounts * next_values)

@@ -1,0 +1,108 @@
+"""Knowledge expansion (§III-E, Eq. 4): widen the start/goal noise while the agent succeeds."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+
+@dataclass(frozen=True, kw_only=True)
+class ExpansionConfig:
+    """The sigma rule of Eq. 4."""
+
+    window_episodes: int = 25
+    """Eq. 4 is applied every this many episodes, on their success rate."""
+    min_success_rate: float = 0.05
+    """sigma grows when the window's success rate is >= this."""
+    sigma_step: float = 0.001
+    """How much sigma grows each time."""
+    initial_sigma: float = 0.0
+    """sigma at the start of training (the paper: 0, the demo's own start and goal)."""
+
+    def __post_init__(self) -> None:
+        if self.window_episodes < 1:
+            raise ValueError(f"window_episodes must be >= 1, got {self.window_episodes}")
+        if not 0.0 <= self.min_success_rate <= 1.0:
+            raise ValueError(f"min_success_rate must be in [0, 1], got {self.min_success_rate}")
+        if self.sigma_step < 0 or self.initial_sigma < 0:
+            raise ValueError("sigma_step and initial_sigma must be >= 0")
+
+
+class SigmaSchedule:
+    """The state of Eq. 4: sigma and the episodes of the current window.
+
+    >>> schedule = SigmaSchedule(ExpansionConfig(window_episodes=2))
+    >>> schedule.record(True), schedule.record(False)
+    (False, True)
+    >>> schedule.sigma
+    0.001
+
+    :param config: the rule's constants.
+    """
+
+    def __init__(self, config: ExpansionConfig) -> None:
+        self.config = config
+        self.sigma = config.initial_sigma
+        self.window: list[bool] = []
+        self.last_window_success_rate = float("nan")
+        self.episodes = 0
+
+    def record(self, success: bool) -> bool:
+        """Count one finished episode; apply Eq. 4 when a window is full.
+
+        :param success: whether the episode reached the goal.
+        :return: True when this episode closed a window (sigma may have changed).
+        """
+        self.window.append(bool(success))
+        self.episodes += 1
+        if len(self.window) < self.config.window_episodes:
+            return False
+        self.last_window_success_rate = float(np.mean(self.window))
+        if self.last_window_success_rate >= self.config.min_success_rate:
+            self.sigma += self.config.sigma_step
+        self.window = []
+        return True
+
+    def state_dict(self) -> dict[str, Any]:
+        """sigma, the open window and the episode count."""
+        return {
+            "sigma": self.sigma,
+            "window": list(self.window),
+            "episodes": self.episodes,
+            "last_window_success_rate": self.last_window_success_rate,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`'s output."""
+        self.sigma = float(state["sigma"])
+        self.window = [bool(x) for x in state["window"]]
+        self.episodes = int(state["episodes"])
+        self.last_window_success_rate = float(state["last_window_success_rate"])
+
+
+class KnowledgeExpansionCallback(BaseCallback):
+    """Applies :class:`SigmaSchedule` to the training envs (``set_sigma``) as episodes end.
+
+    Logs ``wayex/sigma`` and ``wayex/window_success_rate``.
+
+    :param schedule: the sigma rule's state (kept outside so that it can be saved with the run).
+    :param verbose: SB3 verbosity.
+    """
+
+    def __init__(self, schedule: SigmaSchedule, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.schedule = schedule
+
+    def _on_training_start(self) -> None:
+        self.training_env.env_method("set_sigma", self.schedule.sigma)
+
+    def _on_step(self) -> bool:
+        for done, info in zip(self.locals["dones"], self.locals["infos"]):
+            if done and self.schedule.record(bool(info.get("is_success", False))):
+                self.training_env.env_method("set_sigma", self.schedule.sigma)
+                self.logger.record("wayex/window_success_rate", self.schedule.last_window_success_rate)
+        self.logger.record("wayex/sigma", self.schedule.sigma)
+        return True

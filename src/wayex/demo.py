@@ -1,0 +1,272 @@
+"""Demonstrations: sequences of states (and optionally actions), validated and stored as .npz.
+
+A file holds one or more demonstrations of one task, packed along the time axis:
+
+=================  ==============  ===================================================
+key                shape           meaning
+=================  ==============  ===================================================
+``states``         (sum T_i+1, K)  relative state features (the waypoints)
+``lengths``        (N,)            T_i + 1, states per demonstration
+``placements``     (N, P)          each demo's start/goal placement vector
+``seeds``          (N,)            seed of each recorded episode (-1: unknown)
+``successes``      (N,)            whether each demo reached the goal
+``actions``        (sum T_i, A)    optional; WayEx never reads them
+``observations``   (sum T_i+1, O)  optional raw env observations
+``meta``           ()              JSON: format version, task id, feature names, source
+=================  ==============  ===================================================
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from wayex.errors import DemoError
+from wayex.io import write_bytes_atomic
+
+FORMAT_VERSION = 1
+_REQUIRED_KEYS = ("states", "lengths", "placements", "seeds", "successes", "meta")
+
+
+def _check_finite(name: str, array: np.ndarray | None, where: str) -> None:
+    if array is not None and not np.all(np.isfinite(array)):
+        bad = int(np.argwhere(~np.isfinite(array))[0][0])
+        raise DemoError(f"{where}: {name} contain NaN or inf (first at row {bad}); re-record or clean the demonstration")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Demonstration:
+    """One demonstration: states s*_0..s*_T of relative features, with provenance.
+
+    >>> import numpy as np
+    >>> demo = Demonstration.from_states(np.zeros((3, 2)), task_id="toy", feature_names=("a", "b"))
+    >>> demo.num_states, demo.num_features
+    (3, 2)
+    """
+
+    states: np.ndarray
+    """(T + 1, K) float64: the waypoints."""
+    feature_names: tuple[str, ...]
+    """K names, one per column of ``states``."""
+    task_id: str
+    """The task the demo belongs to."""
+    placement: np.ndarray | None = None
+    """The start/goal placement vector of the demo's episode (None: unknown)."""
+    actions: np.ndarray | None = None
+    """(T, A), optional: for baselines that need actions. WayEx never reads them."""
+    observations: np.ndarray | None = None
+    """(T + 1, O), optional raw env observations."""
+    seed: int | None = None
+    """Seed of the recorded episode."""
+    source: str = "unknown"
+    """Who made it (``metaworld-scripted-policy``, ``user``, ...)."""
+    success: bool = True
+    """Whether the demo reached the goal."""
+
+    def __post_init__(self) -> None:
+        where = f"demonstration of {self.task_id!r}"
+        states = np.asarray(self.states, dtype=np.float64)
+        if states.ndim != 2:
+            raise DemoError(f"{where}: states must have shape (T+1, K), got rank {states.ndim} with shape {states.shape}")
+        if states.shape[0] < 2:
+            raise DemoError(f"{where}: a demonstration needs at least 2 states (start and goal), got {states.shape[0]}")
+        if len(self.feature_names) != states.shape[1]:
+            raise DemoError(f"{where}: {states.shape[1]} feature columns but {len(self.feature_names)} feature names")
+        _check_finite("states", states, where)
+        object.__setattr__(self, "states", states)
+        object.__setattr__(self, "feature_names", tuple(self.feature_names))
+        if self.placement is not None:
+            placement = np.asarray(self.placement, dtype=np.float64).reshape(-1)
+            _check_finite("placement", placement, where)
+            object.__setattr__(self, "placement", placement)
+        if self.actions is not None:
+            actions = np.asarray(self.actions, dtype=np.float64)
+            if actions.ndim != 2 or actions.shape[0] != states.shape[0] - 1:
+                raise DemoError(f"{where}: actions must have shape (T={states.shape[0] - 1}, A), got {actions.shape}")
+            _check_finite("actions", actions, where)
+            object.__setattr__(self, "actions", actions)
+        if self.observations is not None:
+            observations = np.asarray(self.observations, dtype=np.float64)
+            if observations.ndim != 2 or observations.shape[0] != states.shape[0]:
+                raise DemoError(f"{where}: observations must have shape (T+1={states.shape[0]}, O), got {observations.shape}")
+            _check_finite("observations", observations, where)
+            object.__setattr__(self, "observations", observations)
+
+    @classmethod
+    def from_states(
+        cls,
+        states: np.ndarray,
+        *,
+        task_id: str,
+        feature_names: Sequence[str] | None = None,
+        placement: np.ndarray | None = None,
+        source: str = "user",
+    ) -> Demonstration:
+        """A demonstration from a user's own array of states.
+
+        :param states: (T + 1, K) relative features.
+        :param task_id: the task they belong to; if it is registered, K and the feature names are
+            checked against it (and taken from it when ``feature_names`` is None).
+        :param feature_names: K names (default: the task's, or ``f0..fK-1``).
+        :param placement: the episode's start/goal placement vector, if known.
+        :param source: provenance label.
+        """
+        array = np.asarray(states, dtype=np.float64)
+        names = tuple(feature_names) if feature_names is not None else None
+        try:
+            from wayex.tasks import get_task
+
+            spec = get_task(task_id).spec
+        except Exception:  # an unregistered task (tests, a user's own env): no checks to make
+            spec = None
+        if spec is not None:
+            if array.ndim == 2 and array.shape[1] != spec.num_features:
+                raise DemoError(
+                    f"task {task_id!r} has {spec.num_features} features ({', '.join(spec.feature_names)}), "
+                    f"the states have {array.shape[1]} columns"
+                )
+            names = names or spec.feature_names
+        if names is None:
+            names = tuple(f"f{i}" for i in range(array.shape[1] if array.ndim == 2 else 0))
+        return cls(states=array, feature_names=names, task_id=task_id, placement=placement, source=source)
+
+    @property
+    def num_states(self) -> int:
+        """T + 1."""
+        return int(self.states.shape[0])
+
+    @property
+    def num_features(self) -> int:
+        """K."""
+        return int(self.states.shape[1])
+
+    def check_task(self, task_id: str, feature_names: Sequence[str]) -> None:
+        """Raise :class:`DemoError` unless the demo fits the task.
+
+        :param task_id: the task about to use it.
+        :param feature_names: that task's feature names.
+        """
+        if self.task_id != task_id:
+            raise DemoError(f"the demonstration is of task {self.task_id!r}, not {task_id!r}: record one with `wayex demo record {task_id}`")
+        if self.num_features != len(feature_names):
+            raise DemoError(
+                f"task {task_id!r} has {len(feature_names)} features ({', '.join(feature_names)}), "
+                f"the demonstration has {self.num_features}: record it again with `wayex demo record {task_id}`"
+            )
+
+
+def save_demos(path: str | Path, demos: Sequence[Demonstration]) -> None:
+    """Write demonstrations of one task to ``path`` (.npz), atomically.
+
+    :param path: destination; an existing file is replaced only once the new one is complete.
+    :param demos: one or more demonstrations of the same task and features.
+    """
+    if not demos:
+        raise DemoError("nothing to save: no demonstrations")
+    first = demos[0]
+    for demo in demos[1:]:
+        if demo.task_id != first.task_id or demo.feature_names != first.feature_names:
+            raise DemoError("all demonstrations in one file must share task and feature names")
+    has_actions = all(d.actions is not None for d in demos)
+    has_obs = all(d.observations is not None for d in demos)
+    has_placement = all(d.placement is not None for d in demos)
+    arrays: dict[str, np.ndarray] = {
+        "states": np.concatenate([d.states for d in demos]),
+        "lengths": np.array([d.num_states for d in demos], dtype=np.int64),
+        "placements": np.stack([d.placement for d in demos]) if has_placement else np.zeros((len(demos), 0)),
+        "seeds": np.array([-1 if d.seed is None else d.seed for d in demos], dtype=np.int64),
+        "successes": np.array([d.success for d in demos], dtype=bool),
+        "meta": np.array(
+            json.dumps(
+                {
+                    "format_version": FORMAT_VERSION,
+                    "task_id": first.task_id,
+                    "feature_names": list(first.feature_names),
+                    "sources": [d.source for d in demos],
+                }
+            )
+        ),
+    }
+    if has_actions:
+        arrays["actions"] = np.concatenate([d.actions for d in demos])  # type: ignore[misc]
+    if has_obs:
+        arrays["observations"] = np.concatenate([d.observations for d in demos])  # type: ignore[misc]
+    write_bytes_atomic(path, lambda handle: np.savez_compressed(handle, **arrays))
+
+
+def load_demos(path: str | Path, *, task_id: str | None = None, feature_names: Sequence[str] | None = None) -> list[Demonstration]:
+    """Read and validate every demonstration in a file.
+
+    :param path: a file written by :func:`save_demos` (``wayex demo record``).
+    :param task_id: if given, the demos must belong to this task.
+    :param feature_names: if given, the demos must have this many features.
+    :raises DemoError: with a message saying what is wrong and how to fix it.
+    """
+    file = Path(path)
+    if not file.exists():
+        raise DemoError(f"demonstration file {str(file)!r} does not exist; record one with `wayex demo record TASK --out {file}`")
+    if file.is_dir():
+        raise DemoError(f"{str(file)!r} is a folder, not a demonstration file (.npz)")
+    try:
+        with np.load(file, allow_pickle=False) as data:
+            contents = {key: data[key] for key in data.files}
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError) as exc:
+        raise DemoError(f"{str(file)!r} is not a wayex demonstration file (.npz): {exc}") from None
+    missing = [key for key in _REQUIRED_KEYS if key not in contents]
+    if missing:
+        raise DemoError(f"{str(file)!r} lacks the keys {', '.join(missing)}: it was not written by `wayex demo record`")
+    try:
+        meta = json.loads(str(contents["meta"]))
+        file_task, names = meta["task_id"], tuple(meta["feature_names"])
+        sources = meta.get("sources") or []
+    except (ValueError, KeyError, TypeError) as exc:
+        raise DemoError(f"{str(file)!r}: unreadable metadata ({exc})") from None
+    states, lengths = contents["states"], contents["lengths"]
+    where = f"{str(file)!r}"
+    if states.ndim != 2:
+        raise DemoError(f"{where}: states must have shape (T+1, K), got rank {states.ndim} with shape {states.shape}")
+    if lengths.ndim != 1 or lengths.size == 0 or np.any(lengths < 0) or int(lengths.sum()) != states.shape[0]:
+        raise DemoError(f"{where}: demonstration lengths {lengths.tolist()} do not add up to the {states.shape[0]} stored states")
+    if np.any(lengths < 2):
+        raise DemoError(f"{where}: a demonstration needs at least 2 states, one has {int(lengths.min())}")
+    _check_finite("states", states, where)
+    if task_id is not None and file_task != task_id:
+        raise DemoError(f"{where} holds demonstrations of {file_task!r}, not {task_id!r}: record one with `wayex demo record {task_id}`")
+    if feature_names is not None and states.shape[1] != len(feature_names):
+        raise DemoError(
+            f"{where}: task {file_task!r} has {len(feature_names)} features ({', '.join(feature_names)}), "
+            f"the file's states have {states.shape[1]}: it was recorded with another feature set; record it again"
+        )
+    n = lengths.size
+    placements, seeds, successes = contents["placements"], contents["seeds"], contents["successes"]
+    if placements.shape[0] != n or seeds.shape != (n,) or successes.shape != (n,):
+        raise DemoError(f"{where}: per-demonstration arrays do not all have {n} rows")
+    state_starts = np.concatenate([[0], np.cumsum(lengths)])
+    action_starts = np.concatenate([[0], np.cumsum(lengths - 1)])
+    actions, observations = contents.get("actions"), contents.get("observations")
+    if actions is not None and (actions.ndim != 2 or actions.shape[0] != int((lengths - 1).sum())):
+        raise DemoError(f"{where}: actions of shape {actions.shape} do not match the demonstrations' lengths")
+    if observations is not None and (observations.ndim != 2 or observations.shape[0] != states.shape[0]):
+        raise DemoError(f"{where}: observations of shape {observations.shape} do not match the {states.shape[0]} states")
+    demos = []
+    for i in range(n):
+        s, e = state_starts[i], state_starts[i + 1]
+        demos.append(
+            Demonstration(
+                states=states[s:e],
+                feature_names=names,
+                task_id=file_task,
+                placement=placements[i] if placements.shape[1] > 0 else None,
+                actions=None if actions is None else actions[action_starts[i] : action_starts[i + 1]],
+                observations=None if observations is None else observations[s:e],
+                seed=None if seeds[i] < 0 else int(seeds[i]),
+                source=sources[i] if i < len(sources) else "unknown",
+                success=bool(successes[i]),
+            )
+        )
+    return demos

@@ -1,0 +1,90 @@
+"""Roll a scripted expert in a task env and keep its successful episodes as demonstrations."""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+
+import numpy as np
+
+from wayex.demo import Demonstration
+from wayex.errors import TaskError
+from wayex.tasks import get_task
+from wayex.tasks.base import TaskEnv
+
+
+def expert_for(env: TaskEnv) -> tuple[Callable[[np.ndarray], np.ndarray], str]:
+    """The scripted expert of a task env and its provenance label."""
+    family = env.spec_.family
+    if family == "metaworld":
+        from wayex.experts.metaworld import scripted_policy
+
+        return scripted_policy(env), "metaworld-scripted-policy"
+    raise TaskError(f"no scripted expert for task family {family!r}")
+
+
+def rollout(env: TaskEnv, policy: Callable[[np.ndarray], np.ndarray], seed: int) -> tuple[Demonstration, bool]:
+    """One expert episode from the task's random start/goal drawn with ``seed``, stopped at success.
+
+    :return: the episode as a demonstration, and whether it succeeded.
+    """
+    env.set_placement("uniform")
+    obs, info = env.reset(seed=seed)
+    placement = env.current_placement
+    observations, features, actions = [obs.astype(np.float64)], [info["features"].copy()], []
+    success = False
+    for _ in range(env.spec_.episode_length):
+        action = policy(obs)
+        obs, _, terminated, truncated, info = env.step(action)
+        actions.append(np.asarray(action, dtype=np.float64))
+        observations.append(obs.astype(np.float64))
+        features.append(info["features"].copy())
+        if info["is_success"]:
+            success = True
+            break
+        if terminated or truncated:
+            break
+    demo = Demonstration(
+        states=np.array(features),
+        feature_names=env.spec_.feature_names,
+        task_id=env.spec_.task_id,
+        placement=placement,
+        actions=np.array(actions),
+        observations=np.array(observations),
+        seed=seed,
+        source="",
+        success=success,
+    )
+    return demo, success
+
+
+def record_demos(task_id: str, *, episodes: int = 1, seed: int = 0, max_attempts: int | None = None) -> list[Demonstration]:
+    """Record ``episodes`` successful expert demonstrations of a task.
+
+    Episode i of the search uses placement seed ``seed + i``; failed episodes are dropped.
+
+    :param task_id: a registered task id.
+    :param episodes: how many successful demonstrations to return.
+    :param seed: the first placement seed.
+    :param max_attempts: give up after this many episodes (default: ``max(10, 3 * episodes)``).
+    :raises TaskError: if the expert succeeds too rarely.
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    entry = get_task(task_id)
+    env = entry.make_env(seed=seed)
+    policy, source = expert_for(env)
+    attempts = max_attempts or max(10, 3 * episodes)
+    demos: list[Demonstration] = []
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Constant\\(s\\) may be too high")
+        for i in range(attempts):
+            demo, success = rollout(env, policy, seed + i)
+            if success:
+                demos.append(Demonstration(**{**demo.__dict__, "source": source}))
+                if len(demos) == episodes:
+                    break
+    env.close()
+    if len(demos) < episodes:
+        raise TaskError(f"the scripted expert of {task_id!r} succeeded in {len(demos)} of {attempts} episodes; asked for {episodes}")
+    return demos

@@ -1,0 +1,62 @@
+"""Configuration of the waypoint rewarder (paper §III-C, Eq. 2-3)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, kw_only=True)
+class WaypointRewardConfig:
+    """How states reached online are scored against the demonstration's waypoints.
+
+    Every field cites the part of the paper it comes from; fields the paper leaves open say so and
+    give the reason for the default (docs/design.md has the measurements).
+    """
+
+    gamma: float = 0.99
+    """Discount gamma of Eq. 3. Must equal the RL algorithm's discount, since the waypoint values
+    are read as lower bounds of that algorithm's Q-values."""
+
+    max_episode_steps: int = 150
+    """l_max of Eq. 3: the episode length. A state that is not near any waypoint scores
+    ``-sum_{i=1}^{l_max} gamma^i``, about the worst return an episode can have."""
+
+    initial_threshold: float = 0.02
+    """Initial value of every entry of the threshold vectors d_t (Eq. 2), in scaled feature units.
+    The paper gives no number; 0.02 (2 cm on position features) is the prototype's value."""
+
+    threshold_step_multiplier: float = 2.0
+    """Not in the paper. If > 0, waypoint t's threshold on feature k starts at
+    ``max(initial_threshold, threshold_step_multiplier * step_k(t))`` where ``step_k(t)`` is the
+    larger of the demo's own moves on feature k into and out of waypoint t. Fast parts of the demo
+    then get regions that overlap their neighbours' instead of leaving gaps between them.
+    0 gives the paper's uniform initial thresholds."""
+
+    threshold_growth: float = 0.001
+    """eps of §III-C: added to every entry of d_t when waypoint t is missed
+    ``misses_before_growth`` times in a row."""
+
+    misses_before_growth: int = 10
+    """§III-C: consecutive misses (the waypoint is the nearest one but the state is not within its
+    thresholds) before that waypoint's thresholds grow by ``threshold_growth``."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.gamma < 1.0:
+            raise ValueError(f"gamma must be in (0, 1), got {self.gamma}")
+        if self.max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps (l_max) must be >= 1, got {self.max_episode_steps}")
+        for name in ("initial_threshold", "threshold_growth", "threshold_step_multiplier"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0.0:
+                raise ValueError(f"{name} must be a finite number >= 0, got {value}")
+        if self.initial_threshold == 0.0 and self.threshold_step_multiplier == 0.0:
+            raise ValueError("initial_threshold and threshold_step_multiplier are both 0: no state could ever be proximal")
+        if self.misses_before_growth < 1:
+            raise ValueError(f"misses_before_growth must be >= 1, got {self.misses_before_growth}")
+
+    @property
+    def far_value(self) -> float:
+        """Eq. 3, second case: ``-sum_{i=1}^{l_max} gamma^i``."""
+        g = self.gamma
+        return -g * (1.0 - g**self.max_episode_steps) / (1.0 - g)

@@ -1,0 +1,198 @@
+"""The waypoint rewarder: scores a state by the demonstration waypoint it is near (§III-C).
+
+Pure numpy: it knows nothing of Gymnasium or stable-baselines3. A wrapper feeds it the features of
+every state the agent reaches; it returns the waypoint value of Eq. 3 and adapts its thresholds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from wayex.reward.config import WaypointRewardConfig
+
+
+def waypoint_values(num_waypoints: int, gamma: float) -> np.ndarray:
+    """Eq. 3, first case, for every waypoint of a demo of ``num_waypoints`` states s*_0..s*_T.
+
+    Counting chosen so that the values are the Bellman values of the sparse reward along the demo
+    (tested on the grid world): a transition pays -1 unless it reaches the goal, where it pays 0 and
+    the episode ends. From waypoint t the demo needs T - t transitions, of which the last is free,
+    so ``r(t) = -sum_{i=0}^{n_t - 1} gamma^i`` with ``n_t = max(T - t - 1, 0)``. That is Eq. 3 with
+    its upper limit read as ``l_D - t`` for ``l_D = T - 2``; taking ``l_D = T`` literally would give
+    -1 - gamma - gamma^2 at the goal, where the Bellman value is 0.
+
+    :param num_waypoints: T + 1, the number of demo states (>= 2).
+    :param gamma: the discount.
+    :return: float64 array of shape (T + 1,), increasing to 0 at the goal.
+    """
+    if num_waypoints < 2:
+        raise ValueError(f"a demonstration needs at least 2 states, got {num_waypoints}")
+    last = num_waypoints - 1
+    remaining_costs = np.maximum(last - np.arange(num_waypoints) - 1, 0)
+    return -(1.0 - gamma**remaining_costs) / (1.0 - gamma)
+
+
+@dataclass(frozen=True)
+class WaypointScore:
+    """What the rewarder says of one state."""
+
+    index: int
+    """t: the index of the nearest waypoint (L2 in scaled feature space)."""
+    proximal: bool
+    """hasProxWP: every feature is within waypoint t's threshold."""
+    value: float
+    """r of Eq. 3: the waypoint value if proximal, the far value otherwise."""
+
+
+class WaypointRewarder:
+    """Nearest-waypoint search, per-waypoint thresholds with growth on misses, and Eq. 3 values.
+
+    >>> import numpy as np
+    >>> demo = np.array([[0.0], [0.1], [0.2], [0.3]])
+    >>> rewarder = WaypointRewarder(demo_features=demo, config=WaypointRewardConfig(
+    ...     gamma=0.5, max_episode_steps=4, initial_threshold=0.02, threshold_step_multiplier=0.0))
+    >>> score = rewarder.compute(np.array([0.19]))
+    >>> score.index, score.proximal, score.value
+    (2, True, 0.0)
+    >>> rewarder.compute(np.array([0.05])).value  # between waypoints: far value
+    -0.9375
+
+    :param demo_features: the demonstration's states, shape (T + 1, K), already in feature form.
+    :param config: thresholds, growth rule and discount.
+    :param feature_scale: per-feature weights applied before any distance or threshold test, shape
+        (K,); None means all ones. Lets a feature with a large range (a gripper opening) not
+        outweigh centimetre-scale positions.
+    """
+
+    def __init__(
+        self,
+        *,
+        demo_features: np.ndarray,
+        config: WaypointRewardConfig,
+        feature_scale: np.ndarray | None = None,
+    ) -> None:
+        demo = np.asarray(demo_features, dtype=np.float64)
+        if demo.ndim != 2 or demo.shape[0] < 2:
+            raise ValueError(f"demo_features must have shape (T + 1 >= 2, K), got {demo.shape}")
+        if not np.all(np.isfinite(demo)):
+            raise ValueError("demo_features contain NaN or inf")
+        num_features = demo.shape[1]
+        scale = np.ones(num_features) if feature_scale is None else np.asarray(feature_scale, dtype=np.float64)
+        if scale.shape != (num_features,) or np.any(scale <= 0) or not np.all(np.isfinite(scale)):
+            raise ValueError(f"feature_scale must be {num_features} finite positive numbers, got {scale}")
+        self.config = config
+        self.feature_scale = scale
+        self.waypoints = demo * scale
+        self._sq_norms = np.einsum("ij,ij->i", self.waypoints, self.waypoints)
+        self.values = waypoint_values(len(demo), config.gamma)
+        self.far_value = config.far_value
+        self.initial_thresholds = self._initial_thresholds()
+        self.thresholds = self.initial_thresholds.copy()
+        self.miss_counts = np.zeros(len(demo), dtype=np.int64)
+        self.growth_counts = np.zeros(len(demo), dtype=np.int64)
+
+    @property
+    def num_waypoints(self) -> int:
+        """T + 1."""
+        return len(self.waypoints)
+
+    def _initial_thresholds(self) -> np.ndarray:
+        cfg = self.config
+        thresholds = np.full(self.waypoints.shape, cfg.initial_threshold)
+        if cfg.threshold_step_multiplier > 0.0:
+            steps = np.abs(np.diff(self.waypoints, axis=0))
+            into = np.vstack([steps[:1], steps])
+            out_of = np.vstack([steps, steps[-1:]])
+            thresholds = np.maximum(thresholds, cfg.threshold_step_multiplier * np.maximum(into, out_of))
+        return thresholds
+
+    def reset(self) -> None:
+        """Forget everything learned online: thresholds and miss counters back to their start.
+
+        Not called between episodes: thresholds are learned over the whole run.
+        """
+        self.thresholds = self.initial_thresholds.copy()
+        self.miss_counts[:] = 0
+        self.growth_counts[:] = 0
+
+    def nearest(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest waypoint of each state, without touching the rewarder's state.
+
+        Uses ``|x|^2 - 2 x.w + |w|^2`` (one matmul) rather than a (N, T, K) broadcast.
+
+        :param features: shape (K,) or (N, K), unscaled.
+        :return: (indices, squared distances), each of shape (N,).
+        """
+        x = np.atleast_2d(np.asarray(features, dtype=np.float64)) * self.feature_scale
+        sq = np.einsum("ij,ij->i", x, x)[:, None] - 2.0 * (x @ self.waypoints.T) + self._sq_norms[None, :]
+        idx = np.argmin(sq, axis=1)
+        return idx, np.maximum(sq[np.arange(len(x)), idx], 0.0)
+
+    def is_proximal(self, features: np.ndarray, indices: np.ndarray) -> np.ndarray:
+        """hasProxWP of Eq. 2: every feature within the waypoint's own threshold.
+
+        :param features: shape (N, K), unscaled.
+        :param indices: the waypoint to compare each state with, shape (N,).
+        """
+        x = np.atleast_2d(np.asarray(features, dtype=np.float64)) * self.feature_scale
+        return np.all(np.abs(x - self.waypoints[indices]) <= self.thresholds[indices], axis=1)
+
+    def score(self, features: np.ndarray) -> list[WaypointScore]:
+        """Eq. 3 for each state, without updating thresholds or counters.
+
+        :param features: shape (K,) or (N, K), unscaled.
+        """
+        x = np.atleast_2d(np.asarray(features, dtype=np.float64))
+        idx, _ = self.nearest(x)
+        prox = self.is_proximal(x, idx)
+        vals = np.where(prox, self.values[idx], self.far_value)
+        return [WaypointScore(int(i), bool(p), float(v)) for i, p, v in zip(idx, prox, vals)]
+
+    def compute(self, features: np.ndarray) -> WaypointScore:
+        """Score one state reached online and update the miss counter of its nearest waypoint.
+
+        A hit resets that waypoint's counter; the ``misses_before_growth``-th consecutive miss grows
+        its thresholds by ``threshold_growth`` and restarts the count.
+
+        :param features: one state's features, shape (K,), unscaled.
+        """
+        x = np.asarray(features, dtype=np.float64)
+        if x.shape != (self.waypoints.shape[1],):
+            raise ValueError(f"expected features of shape ({self.waypoints.shape[1]},), got {x.shape}")
+        result = self.score(x)[0]
+        t = result.index
+        if result.proximal:
+            self.miss_counts[t] = 0
+        else:
+            self.miss_counts[t] += 1
+            if self.miss_counts[t] >= self.config.misses_before_growth:
+                self.thresholds[t] += self.config.threshold_growth
+                self.growth_counts[t] += 1
+                self.miss_counts[t] = 0
+        return result
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything learned online, as arrays (for ``np.savez``)."""
+        return {
+            "thresholds": self.thresholds.copy(),
+            "miss_counts": self.miss_counts.copy(),
+            "growth_counts": self.growth_counts.copy(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` returned.
+
+        :param state: mapping with ``thresholds``, ``miss_counts`` and ``growth_counts``.
+        """
+        thresholds = np.asarray(state["thresholds"], dtype=np.float64)
+        if thresholds.shape != self.thresholds.shape:
+            raise ValueError(
+                f"saved thresholds have shape {thresholds.shape}, this demo needs {self.thresholds.shape}: "
+                "the rewarder state belongs to another demonstration"
+            )
+        self.thresholds = thresholds.copy()
+        self.miss_counts = np.asarray(state["miss_counts"], dtype=np.int64).copy()
+        self.growth_counts = np.asarray(state["growth_counts"], dtype=np.int64).copy()

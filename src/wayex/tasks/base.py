@@ -1,0 +1,129 @@
+"""What every wayex task provides, whatever simulator it runs on."""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+
+PlacementMode = Literal["demo", "uniform"]
+"""How a task env places the start and goal at reset.
+
+``demo``: the demonstration's placement perturbed by N(0, sigma) per entry and clipped to the
+task's valid range (knowledge expansion, Eq. 4; exactly the demo's at sigma = 0).
+``uniform``: the task's own full random start/goal distribution.
+"""
+
+
+@dataclass(frozen=True, kw_only=True)
+class TaskSpec:
+    """The facts of a task that do not need a simulator."""
+
+    task_id: str
+    """The name users type (``wayex train door-open``)."""
+    family: str
+    """Which simulator family builds it (``metaworld``)."""
+    episode_length: int
+    """l_max: steps per episode, as in the paper's §IV-A."""
+    feature_names: tuple[str, ...]
+    """One name per column of the relative state features that the waypoint reward compares."""
+    feature_scale: tuple[float, ...]
+    """Per-feature weight before distances and thresholds (positions in metres stay 1)."""
+    placement_names: tuple[str, ...]
+    """One name per entry of the start/goal placement vector."""
+    description: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+    """Family-specific construction arguments (the Meta-World env name, ...)."""
+
+    def __post_init__(self) -> None:
+        if len(self.feature_scale) != len(self.feature_names):
+            raise ValueError(f"{self.task_id}: {len(self.feature_scale)} scales for {len(self.feature_names)} features")
+        if self.episode_length < 1:
+            raise ValueError(f"{self.task_id}: episode_length must be >= 1")
+
+    @property
+    def num_features(self) -> int:
+        """K, the width of a demonstration state."""
+        return len(self.feature_names)
+
+
+class TaskEnv(gym.Env, abc.ABC):
+    """A Gymnasium env with the sparse reward, ``is_success`` and controllable placement.
+
+    Reward: 0 on the step that reaches success (the episode then terminates), -1 otherwise. The
+    task's own dense reward is in ``info["dense_reward"]`` for the dense-reward baseline.
+    ``info["features"]`` holds the relative state features of the new state.
+    """
+
+    spec_: TaskSpec
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.sigma = 0.0
+        self.placement_mode: PlacementMode = "uniform"
+        self.demo_placement: np.ndarray | None = None
+        self._placement_rng = np.random.default_rng()
+
+    @abc.abstractmethod
+    def features(self, observation: np.ndarray) -> np.ndarray:
+        """The relative state features (K,) of an observation of this env."""
+
+    @property
+    @abc.abstractmethod
+    def placement_low(self) -> np.ndarray:
+        """Lower bound of the valid placement vector."""
+
+    @property
+    @abc.abstractmethod
+    def placement_high(self) -> np.ndarray:
+        """Upper bound of the valid placement vector."""
+
+    @property
+    @abc.abstractmethod
+    def current_placement(self) -> np.ndarray:
+        """The placement vector of the episode under way (a copy)."""
+
+    def set_sigma(self, sigma: float) -> None:
+        """Knowledge expansion: std of the noise on the demo's placement from the next reset on.
+
+        :param sigma: a finite number >= 0.
+        """
+        if not np.isfinite(sigma) or sigma < 0:
+            raise ValueError(f"sigma must be a finite number >= 0, got {sigma}")
+        self.sigma = float(sigma)
+
+    def set_placement(self, mode: PlacementMode, demo_placement: np.ndarray | None = None) -> None:
+        """Choose how the next resets place start and goal.
+
+        :param mode: ``demo`` (needs ``demo_placement``, or one given before) or ``uniform``.
+        :param demo_placement: the demonstration's placement vector.
+        """
+        if mode not in ("demo", "uniform"):
+            raise ValueError(f"placement mode must be 'demo' or 'uniform', got {mode!r}")
+        if demo_placement is not None:
+            placement = np.asarray(demo_placement, dtype=np.float64)
+            if placement.shape != self.placement_low.shape:
+                raise ValueError(
+                    f"{self.spec_.task_id}: a placement has {self.placement_low.size} entries "
+                    f"({', '.join(self.spec_.placement_names)}), got shape {placement.shape}"
+                )
+            self.demo_placement = placement
+        if mode == "demo" and self.demo_placement is None:
+            raise ValueError("placement mode 'demo' needs the demonstration's placement")
+        self.placement_mode = mode
+
+    def sample_placement(self) -> np.ndarray:
+        """The placement for the next episode, drawn with the env's seeded generator."""
+        low, high = self.placement_low, self.placement_high
+        if self.placement_mode == "uniform":
+            return self._placement_rng.uniform(low, high)
+        assert self.demo_placement is not None
+        noise = self._placement_rng.normal(0.0, self.sigma, size=low.shape) if self.sigma > 0 else 0.0
+        return np.clip(self.demo_placement + noise, low, high)
+
+    def _seed_placement(self, seed: int | None) -> None:
+        if seed is not None:
+            self._placement_rng = np.random.default_rng(seed)

@@ -1,0 +1,190 @@
+"""SB3 callbacks of a training run: evaluation, progress bar, waypoint logging."""
+
+from __future__ import annotations
+
+import csv
+import io
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from wayex.curriculum import SigmaSchedule
+from wayex.io import write_text_atomic
+from wayex.tasks.base import TaskEnv
+from wayex.training.evaluation import evaluate
+from wayex.training.plots import plot_learning_curve
+
+EVAL_COLUMNS = ("timesteps", "success_demo", "success_sigma", "mean_return", "sigma", "best_waypoint", "wall_time")
+
+
+class EvaluationCallback(BaseCallback):
+    """Every ``eval_freq`` steps: success at the demo's start/goal and at the current sigma.
+
+    Rewrites ``evaluations.csv`` (atomically) and ``learning_curve.png`` after each evaluation.
+
+    :param eval_env: a separate task env.
+    :param run_dir: the run folder.
+    :param eval_freq: env steps between evaluations.
+    :param episodes: episodes per placement.
+    :param demo_placement: the demo's start/goal placement.
+    :param schedule: the knowledge-expansion state (for the current sigma), or None.
+    :param deterministic: evaluate the mean action.
+    :param seed: placement seed base.
+    :param title: plot title.
+    :param on_evaluation: called after each evaluation (saves the rewarder state).
+    """
+
+    def __init__(
+        self,
+        *,
+        eval_env: TaskEnv,
+        run_dir: Path,
+        eval_freq: int,
+        episodes: int,
+        demo_placement: np.ndarray,
+        schedule: SigmaSchedule | None,
+        deterministic: bool,
+        seed: int,
+        title: str,
+        on_evaluation: Any = None,
+    ) -> None:
+        super().__init__()
+        self.eval_env = eval_env
+        self.run_dir = run_dir
+        self.eval_freq = eval_freq
+        self.episodes = episodes
+        self.demo_placement = demo_placement
+        self.schedule = schedule
+        self.deterministic = deterministic
+        self.seed = seed
+        self.title = title
+        self.on_evaluation = on_evaluation
+        self.rows: list[dict[str, float]] = []
+        self.best_waypoint = -1
+        self._start = time.time()
+        self._last_eval_step = 0
+
+    def _on_training_start(self) -> None:
+        self._start = time.time()
+        self._evaluate()
+
+    def _on_step(self) -> bool:
+        for info in self.locals["infos"]:
+            episode = info.get("waypoint_episode")
+            if episode is not None:
+                self.best_waypoint = max(self.best_waypoint, episode["best_index"])
+        if self.num_timesteps - self._last_eval_step >= self.eval_freq:
+            self._evaluate()
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.num_timesteps != self._last_eval_step:
+            self._evaluate()
+
+    def _evaluate(self) -> None:
+        self._last_eval_step = self.num_timesteps
+        sigma = self.schedule.sigma if self.schedule is not None else 0.0
+        common = dict(episodes=self.episodes, demo_placement=self.demo_placement, deterministic=self.deterministic)
+        at_demo = evaluate(self.model, self.eval_env, placement="demo", sigma=0.0, seed=self.seed, **common)
+        at_sigma = evaluate(self.model, self.eval_env, placement="demo", sigma=sigma, seed=self.seed + 100_000, **common)
+        row = {
+            "timesteps": self.num_timesteps,
+            "success_demo": at_demo.success_rate,
+            "success_sigma": at_sigma.success_rate,
+            "mean_return": at_demo.mean_return,
+            "sigma": sigma,
+            "best_waypoint": self.best_waypoint,
+            "wall_time": round(time.time() - self._start, 2),
+        }
+        self.rows.append(row)
+        self.logger.record("eval/success_demo", at_demo.success_rate)
+        self.logger.record("eval/success_sigma", at_sigma.success_rate)
+        self.logger.record("eval/mean_return", at_demo.mean_return)
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=EVAL_COLUMNS)
+        writer.writeheader()
+        writer.writerows(self.rows)
+        write_text_atomic(self.run_dir / "evaluations.csv", buffer.getvalue())
+        plot_learning_curve(self.run_dir / "evaluations.csv", self.run_dir / "learning_curve.png", title=self.title)
+        if self.on_evaluation is not None:
+            self.on_evaluation()
+
+
+class ProgressCallback(BaseCallback):
+    """A tqdm bar: steps/s, training success rate (last 25 episodes), sigma, best waypoint.
+
+    :param total_steps: the run's budget.
+    :param schedule: the knowledge-expansion state, or None.
+    :param enabled: False makes it silent.
+    """
+
+    def __init__(self, total_steps: int, schedule: SigmaSchedule | None, enabled: bool = True) -> None:
+        super().__init__()
+        self.total_steps = total_steps
+        self.schedule = schedule
+        self.enabled = enabled
+        self.successes: deque[bool] = deque(maxlen=25)
+        self.best_waypoints: deque[int] = deque(maxlen=25)
+        self.bar: Any = None
+
+    def _on_training_start(self) -> None:
+        if self.enabled:
+            from tqdm.rich import tqdm as rich_tqdm  # rich rendering, tqdm's rate maths
+
+            import warnings
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                self.bar = rich_tqdm(total=self.total_steps, unit="step", initial=self.num_timesteps)
+
+    def _on_step(self) -> bool:
+        for done, info in zip(self.locals["dones"], self.locals["infos"]):
+            if done:
+                self.successes.append(bool(info.get("is_success", False)))
+                episode = info.get("waypoint_episode")
+                if episode is not None:
+                    self.best_waypoints.append(episode["best_index"])
+                if self.successes:
+                    self.logger.record("rollout/train_success_rate", float(np.mean(self.successes)))
+        if self.bar is not None:
+            self.bar.update(self.training_env.num_envs)
+            if self.n_calls % 200 == 0:
+                postfix = {"success": f"{np.mean(self.successes) if self.successes else 0.0:.2f}"}
+                if self.schedule is not None:
+                    postfix["sigma"] = f"{self.schedule.sigma:.3f}"
+                if self.best_waypoints:
+                    postfix["waypoint"] = f"{max(self.best_waypoints)}"
+                self.bar.set_postfix(postfix, refresh=False)
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+class WaypointLoggingCallback(BaseCallback):
+    """Logs the rewarder's thresholds and each episode's waypoint progress to TensorBoard.
+
+    :param rewarder: the run's rewarder.
+    """
+
+    def __init__(self, rewarder: Any) -> None:
+        super().__init__()
+        self.rewarder = rewarder
+
+    def _on_step(self) -> bool:
+        for info in self.locals["infos"]:
+            episode = info.get("waypoint_episode")
+            if episode is not None:
+                self.logger.record_mean("wayex/episode_best_waypoint", episode["best_index"])
+                self.logger.record_mean("wayex/episode_mean_waypoint_value", episode["mean_value"])
+        if self.n_calls % 1000 == 0:
+            thresholds = self.rewarder.thresholds / self.rewarder.initial_thresholds
+            self.logger.record("wayex/threshold_growth_mean", float(np.mean(thresholds)))
+            self.logger.record("wayex/threshold_growth_max", float(np.max(thresholds)))
+        return True

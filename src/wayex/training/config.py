@@ -1,0 +1,117 @@
+"""The configuration of one training run; every field is a ``wayex train`` option."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any, Literal
+
+Method = Literal["wayex", "sac-sparse"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrainConfig:
+    """One run: a task, a method, a seed and every hyper-parameter, saved as ``config.yaml``."""
+
+    task: str = "door-open"
+    """Task id (see `wayex tasks`)."""
+    method: Method = "wayex"
+    """wayex (ours, one state-only demo) or sac-sparse (SAC on the sparse reward alone, the control)."""
+    demo: str | None = None
+    """Demonstration file (.npz); None records one with the task's scripted expert."""
+    demo_index: int = 0
+    """Which demonstration of the file to use (WayEx uses one)."""
+    demo_seed: int | None = None
+    """Placement seed of the demo recorded when --demo is not given (default: the run's seed)."""
+    steps: int = 100_000
+    """Environment steps to train for."""
+    seed: int = 0
+    """Seed of the algorithm, the envs and the placements."""
+    target: Literal["bound", "paper"] = "bound"
+    """Reading of R = max(r, gamma critic(s')): bound (Bellman target lower-bounded by the waypoint floor) or paper (Alg. 1 literally); docs/design.md."""
+    out: str | None = None
+    """Run folder (default: runs/<run name>); never overwritten."""
+    batch_size: int = 256
+    """Minibatch size (the paper's 2048 is about 4x slower on a 2-core CPU)."""
+    learning_rate: float = 3e-4
+    """Adam learning rate of actor, critics and entropy coefficient."""
+    gamma: float = 0.99
+    """Discount, shared by the algorithm and Eq. 3."""
+    buffer_size: int = 1_000_000
+    """Replay buffer capacity (transitions)."""
+    learning_starts: int = 1000
+    """Random-action steps before the first update."""
+    tau: float = 0.005
+    """Polyak coefficient of the target critics."""
+    net_arch: tuple[int, ...] = (256, 256)
+    """Hidden layer sizes of actor and critics."""
+    ent_coef: str = "auto"
+    """SAC entropy coefficient: auto (tuned) or a number."""
+    waypoint_warmup_steps: int = 1000
+    """Updates on the waypoint floor alone before the critic's bootstrap enters the target (Alg. 1: 1000)."""
+    initial_threshold: float = 0.02
+    """Initial proximity threshold of every waypoint feature (Eq. 2), scaled units."""
+    threshold_step_multiplier: float = 2.0
+    """Initial thresholds at least this times the demo's own step on each feature (0: uniform, as the paper)."""
+    threshold_growth: float = 0.001
+    """eps: threshold growth of a waypoint missed misses_before_growth times in a row (§III-C)."""
+    misses_before_growth: int = 10
+    """Consecutive misses before a waypoint's thresholds grow (§III-C)."""
+    expansion: bool = True
+    """Knowledge expansion (Eq. 4): grow the start/goal noise sigma while the agent succeeds."""
+    expansion_window: int = 25
+    """Episodes per application of Eq. 4."""
+    expansion_min_success: float = 0.05
+    """Window success rate at which sigma grows."""
+    expansion_sigma_step: float = 0.001
+    """sigma increment of Eq. 4."""
+    eval_freq: int = 5000
+    """Evaluate every this many env steps."""
+    eval_episodes: int = 10
+    """Episodes per evaluation and placement (demo start/goal, current sigma)."""
+    eval_deterministic: bool = False
+    """Evaluate the mean action. Off by default: from the demo's fixed start the deterministic policy gives the same episode every time, so its success rate is 0 or 1."""
+    device: str = "auto"
+    """torch device: auto (CUDA when present), cpu, cuda."""
+    torch_threads: int | None = None
+    """torch intra-op threads (None: torch's default)."""
+    progress: bool = True
+    """Show a progress bar."""
+    extra: dict[str, Any] = field(default_factory=dict)
+    """Free-form labels kept in config.yaml (benchmarks use it)."""
+
+    def __post_init__(self) -> None:
+        if self.method not in ("wayex", "sac-sparse"):
+            raise ValueError(f"unknown method {self.method!r}; choose wayex or sac-sparse")
+        if self.target not in ("bound", "paper"):
+            raise ValueError(f"--target must be bound or paper, got {self.target!r}")
+        for name in ("steps", "batch_size", "buffer_size", "eval_freq", "eval_episodes"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.learning_starts < 0 or self.waypoint_warmup_steps < 0 or self.demo_index < 0:
+            raise ValueError("learning_starts, waypoint_warmup_steps and demo_index must be >= 0")
+        if not 0.0 < self.gamma < 1.0:
+            raise ValueError(f"--gamma must be in (0, 1), got {self.gamma}")
+        if not self.net_arch or any(n < 1 for n in self.net_arch):
+            raise ValueError(f"--net-arch needs positive layer sizes, got {self.net_arch}")
+        object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
+
+    @property
+    def run_name(self) -> str:
+        """Deterministic name: ``<task>__<method>[-<target>]__s<seed>``."""
+        method = f"wayex-{self.target}" if self.method == "wayex" else self.method
+        return f"{self.task.replace('/', '_')}__{method}__s{self.seed}"
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for YAML."""
+        data = asdict(self)
+        data["net_arch"] = list(self.net_arch)
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        """Inverse of :meth:`to_dict`; unknown keys are an error."""
+        known = {f.name for f in fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"unknown config keys: {', '.join(sorted(unknown))}")
+        return cls(**data)

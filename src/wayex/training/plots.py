@@ -1,0 +1,48 @@
+"""Figures of a run folder."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+from wayex.io import atomic_path
+
+
+def read_evaluations(path: str | Path) -> list[dict[str, float]]:
+    """Rows of an ``evaluations.csv`` as floats."""
+    with open(path, newline="") as handle:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(handle)]
+
+
+def plot_learning_curve(evaluations_csv: str | Path, out_png: str | Path, *, title: str = "") -> None:
+    """Success rate (demo start/goal and current sigma) and sigma against env steps, as a PNG.
+
+    :param evaluations_csv: a run's ``evaluations.csv``.
+    :param out_png: where to write the figure (atomically).
+    :param title: figure title.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = read_evaluations(evaluations_csv)
+    steps = [r["timesteps"] for r in rows]
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.plot(steps, [r["success_demo"] for r in rows], marker="o", label="demo start/goal")
+    ax.plot(steps, [r["success_sigma"] for r in rows], marker="s", label="current sigma")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("success rate")
+    ax.set_ylim(-0.03, 1.03)
+    ax.grid(alpha=0.3)
+    twin = ax.twinx()
+    twin.plot(steps, [r["sigma"] for r in rows], color="gray", linestyle=":", label="sigma")
+    twin.set_ylabel("sigma (knowledge expansion)")
+    lines = ax.get_legend_handles_labels()
+    more = twin.get_legend_handles_labels()
+    ax.legend(lines[0] + more[0], lines[1] + more[1], loc="upper left")
+    ax.set_title(title)
+    fig.tight_layout()
+    with atomic_path(out_png, suffix=".png") as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)

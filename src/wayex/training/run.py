@@ -1,0 +1,238 @@
+"""One training run: (config) -> run folder. The only place that wires the parts together."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3 import SAC
+from stable_baselines3.common.callbacks import CallbackList
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from wayex.algorithms import WayExSAC
+from wayex.curriculum import ExpansionConfig, KnowledgeExpansionCallback, SigmaSchedule
+from wayex.demo import Demonstration, load_demos, save_demos
+from wayex.errors import DemoError, RunFolderError
+from wayex.experts import record_demos
+from wayex.io import write_bytes_atomic, write_json_atomic, write_yaml_atomic
+from wayex.reward import WaypointRewardConfig, WaypointRewarder
+from wayex.tasks import get_task
+from wayex.training.callbacks import EvaluationCallback, ProgressCallback, WaypointLoggingCallback
+from wayex.training.config import TrainConfig
+from wayex.wrappers import WaypointRewardWrapper
+
+CONFIG_FILE = "config.yaml"
+MODEL_FILE = "model.zip"
+DEMO_FILE = "demo.npz"
+REWARDER_FILE = "rewarder_state.npz"
+CURRICULUM_FILE = "curriculum_state.json"
+SUMMARY_FILE = "summary.json"
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Where a run wrote its outputs, and its last evaluation."""
+
+    run_dir: Path
+    final_success_demo: float
+    evaluations: list[dict[str, float]]
+
+
+def prepare_run_dir(config: TrainConfig) -> Path:
+    """Create the run folder; refuse to reuse one that holds anything.
+
+    :raises RunFolderError: if the folder exists and is not empty.
+    """
+    run_dir = Path(config.out) if config.out else Path("runs") / config.run_name
+    if run_dir.exists() and (not run_dir.is_dir() or any(run_dir.iterdir())):
+        raise RunFolderError(f"run folder {str(run_dir)!r} already exists and is not empty: choose another --out or remove it")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    return run_dir
+
+
+def resolve_demo(config: TrainConfig) -> Demonstration:
+    """The demonstration a run uses: loaded from ``config.demo`` or recorded now."""
+    spec = get_task(config.task).spec
+    if config.demo is None:
+        seed = config.seed if config.demo_seed is None else config.demo_seed
+        return record_demos(config.task, episodes=1, seed=seed)[0]
+    demos = load_demos(config.demo, task_id=config.task, feature_names=spec.feature_names)
+    if config.demo_index >= len(demos):
+        raise DemoError(f"{config.demo!r} holds {len(demos)} demonstrations; --demo-index {config.demo_index} is out of range")
+    demo = demos[config.demo_index]
+    if demo.placement is None:
+        raise DemoError(f"{config.demo!r}: demonstration {config.demo_index} has no start/goal placement, which training needs")
+    return demo
+
+
+def build_rewarder(config: TrainConfig, demo: Demonstration) -> WaypointRewarder:
+    """The waypoint rewarder of a run."""
+    spec = get_task(config.task).spec
+    reward_config = WaypointRewardConfig(
+        gamma=config.gamma,
+        max_episode_steps=spec.episode_length,
+        initial_threshold=config.initial_threshold,
+        threshold_step_multiplier=config.threshold_step_multiplier,
+        threshold_growth=config.threshold_growth,
+        misses_before_growth=config.misses_before_growth,
+    )
+    return WaypointRewarder(demo_features=demo.states, config=reward_config, feature_scale=np.array(spec.feature_scale))
+
+
+def _save_state(run_dir: Path, rewarder: WaypointRewarder | None, schedule: SigmaSchedule | None) -> None:
+    if rewarder is not None:
+        write_bytes_atomic(run_dir / REWARDER_FILE, lambda handle: np.savez(handle, **rewarder.state_dict()))
+    if schedule is not None:
+        write_json_atomic(run_dir / CURRICULUM_FILE, schedule.state_dict())
+
+
+def _algorithm_kwargs(config: TrainConfig) -> dict[str, Any]:
+    ent_coef: Any = config.ent_coef
+    if ent_coef != "auto" and not ent_coef.startswith("auto"):
+        ent_coef = float(ent_coef)
+    return dict(
+        learning_rate=config.learning_rate,
+        buffer_size=min(config.buffer_size, config.steps),
+        learning_starts=config.learning_starts,
+        batch_size=config.batch_size,
+        tau=config.tau,
+        gamma=config.gamma,
+        ent_coef=ent_coef,
+        policy_kwargs={"net_arch": list(config.net_arch)},
+        seed=config.seed,
+        device=config.device,
+        verbose=0,
+    )
+
+
+def train(config: TrainConfig) -> RunResult:
+    """Train one run and write its folder.
+
+    Folder contents: ``config.yaml``, ``demo.npz`` (the demonstration used), ``model.zip``
+    (SB3 format), ``rewarder_state.npz``, ``curriculum_state.json``, ``evaluations.csv``,
+    ``learning_curve.png``, ``summary.json`` and TensorBoard logs in ``tb/``.
+
+    :param config: the run's configuration.
+    """
+    entry = get_task(config.task)
+    spec = entry.spec
+    demo = resolve_demo(config)
+    demo.check_task(config.task, spec.feature_names)
+    run_dir = prepare_run_dir(config)
+    if config.torch_threads is not None:
+        th.set_num_threads(config.torch_threads)
+    write_yaml_atomic(run_dir / CONFIG_FILE, config.to_dict())
+    save_demos(run_dir / DEMO_FILE, [demo])
+
+    train_env = entry.make_env(seed=config.seed)
+    train_env.set_placement("demo", demo.placement)
+    rewarder: WaypointRewarder | None = None
+    schedule = SigmaSchedule(
+        ExpansionConfig(
+            window_episodes=config.expansion_window,
+            min_success_rate=config.expansion_min_success,
+            sigma_step=config.expansion_sigma_step,
+        )
+    ) if config.expansion else None
+    wrapped: Any = train_env
+    if config.method == "wayex":
+        rewarder = build_rewarder(config, demo)
+        wrapped = WaypointRewardWrapper(train_env, rewarder)
+    vec_env = DummyVecEnv([lambda: Monitor(wrapped)])
+    vec_env.seed(config.seed)
+
+    kwargs = _algorithm_kwargs(config)
+    tb_log = str(run_dir / "tb")
+    if config.method == "wayex":
+        model: Any = WayExSAC(
+            "MlpPolicy",
+            vec_env,
+            target_mode=config.target,
+            waypoint_warmup_steps=config.waypoint_warmup_steps,
+            tensorboard_log=tb_log,
+            **kwargs,
+        )
+    else:
+        model = SAC("MlpPolicy", vec_env, tensorboard_log=tb_log, **kwargs)
+
+    eval_env = entry.make_env(seed=config.seed + 1)
+    callbacks: list[Any] = [
+        EvaluationCallback(
+            eval_env=eval_env,
+            run_dir=run_dir,
+            eval_freq=config.eval_freq,
+            episodes=config.eval_episodes,
+            demo_placement=demo.placement,
+            schedule=schedule,
+            deterministic=config.eval_deterministic,
+            seed=config.seed * 1_000_003 + 17,
+            title=f"{config.run_name}",
+            on_evaluation=lambda: _save_state(run_dir, rewarder, schedule),
+        ),
+        ProgressCallback(config.steps, schedule, enabled=config.progress),
+    ]
+    if schedule is not None:
+        callbacks.append(KnowledgeExpansionCallback(schedule))
+    if rewarder is not None:
+        callbacks.append(WaypointLoggingCallback(rewarder))
+    model.learn(total_timesteps=config.steps, callback=CallbackList(callbacks), tb_log_name="run", progress_bar=False)
+    _save_model(model, run_dir / MODEL_FILE)
+    _save_state(run_dir, rewarder, schedule)
+    evaluations = callbacks[0].rows
+    summary = {
+        "run_name": config.run_name,
+        "timesteps": int(model.num_timesteps),
+        "final_success_demo": evaluations[-1]["success_demo"],
+        "final_success_sigma": evaluations[-1]["success_sigma"],
+        "steps_to_80pct_demo": steps_to_success(evaluations, 0.8),
+        "final_sigma": schedule.sigma if schedule else 0.0,
+        "best_waypoint": callbacks[0].best_waypoint,
+        "num_waypoints": demo.num_states,
+        "wall_time_s": evaluations[-1]["wall_time"],
+    }
+    write_json_atomic(run_dir / SUMMARY_FILE, summary)
+    vec_env.close()
+    eval_env.close()
+    return RunResult(run_dir=run_dir, final_success_demo=summary["final_success_demo"], evaluations=evaluations)
+
+
+def steps_to_success(evaluations: list[dict[str, float]], level: float, key: str = "success_demo") -> int | None:
+    """First evaluated step count at which ``key`` reached ``level`` (None: never)."""
+    for row in evaluations:
+        if row[key] >= level:
+            return int(row["timesteps"])
+    return None
+
+
+def _save_model(model: Any, path: Path) -> None:
+    tmp = path.with_name(f".{path.stem}.partial.zip")
+    model.save(tmp)
+    tmp.replace(path)
+
+
+def load_run(run_dir: str | Path) -> tuple[TrainConfig, Any, Demonstration]:
+    """Config, trained model and demonstration of a finished run folder.
+
+    :raises RunFolderError: if the folder is not a finished wayex run.
+    """
+    import yaml
+
+    folder = Path(run_dir)
+    for name in (CONFIG_FILE, MODEL_FILE, DEMO_FILE):
+        if not (folder / name).is_file():
+            raise RunFolderError(f"{str(folder)!r} is not a finished wayex run folder: {name} is missing")
+    config = TrainConfig.from_dict(yaml.safe_load((folder / CONFIG_FILE).read_text()))
+    cls = WayExSAC if config.method == "wayex" else SAC
+    model = cls.load(folder / MODEL_FILE, device="cpu")
+    demo = load_demos(folder / DEMO_FILE, task_id=config.task)[0]
+    return config, model, demo
+
+
+def read_summary(run_dir: str | Path) -> dict[str, Any]:
+    """``summary.json`` of a run."""
+    return json.loads((Path(run_dir) / SUMMARY_FILE).read_text())

@@ -1,0 +1,134 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wayex.reward import WaypointRewardConfig, WaypointRewarder, waypoint_values
+
+
+def make(demo: np.ndarray, **overrides) -> WaypointRewarder:
+    config = WaypointRewardConfig(
+        gamma=overrides.pop("gamma", 0.9),
+        max_episode_steps=overrides.pop("max_episode_steps", 10),
+        initial_threshold=overrides.pop("initial_threshold", 0.02),
+        threshold_step_multiplier=overrides.pop("threshold_step_multiplier", 0.0),
+        **overrides,
+    )
+    return WaypointRewarder(demo_features=demo, config=config)
+
+
+def test_nearest_matches_brute_force(rng):
+    demo = rng.normal(size=(50, 7))
+    rewarder = make(demo)
+    states = rng.normal(size=(200, 7))
+    idx, sq = rewarder.nearest(states)
+    brute = ((states[:, None, :] - demo[None]) ** 2).sum(-1)
+    np.testing.assert_array_equal(idx, brute.argmin(1))
+    np.testing.assert_allclose(sq, brute.min(1), atol=1e-9)
+
+
+def test_feature_scale_changes_the_nearest_waypoint():
+    demo = np.array([[0.0, 0.0], [0.05, 1.0]])
+    state = np.array([0.05, 0.6])
+    assert make(demo).nearest(state)[0][0] == 1
+    scaled = WaypointRewarder(demo_features=demo, config=WaypointRewardConfig(), feature_scale=np.array([1.0, 0.01]))
+    assert scaled.nearest(state)[0][0] == 1
+    heavy = WaypointRewarder(demo_features=demo, config=WaypointRewardConfig(), feature_scale=np.array([100.0, 1.0]))
+    assert heavy.nearest(np.array([0.0, 0.6]))[0][0] == 0
+
+
+def test_proximal_needs_every_feature_within_threshold(point_demo_states):
+    rewarder = make(point_demo_states)
+    assert rewarder.compute(np.array([0.41, 0.019])).proximal
+    assert not rewarder.compute(np.array([0.41, 0.021])).proximal
+
+
+def test_values_at_start_goal_and_far():
+    gamma, T = 0.9, 8
+    rewarder = make(np.stack([np.linspace(0.8, 0, T + 1), np.zeros(T + 1)], 1), gamma=gamma, max_episode_steps=10)
+    # from waypoint 0 the demo pays -1 on T-1 moves and 0 on the last one
+    assert rewarder.compute(np.array([0.8, 0.0])).value == pytest.approx(-sum(gamma**i for i in range(T - 1)))
+    assert rewarder.compute(np.array([0.0, 0.0])).value == 0.0
+    assert rewarder.compute(np.array([0.1, 0.0])).value == 0.0  # one move from the goal, which pays 0
+    assert rewarder.compute(np.array([0.2, 0.0])).value == pytest.approx(-1.0)
+    far = rewarder.compute(np.array([0.45, 0.5]))
+    assert not far.proximal
+    assert far.value == pytest.approx(-sum(gamma**i for i in range(1, 11)))
+
+
+def test_waypoint_values_are_increasing_and_zero_at_goal():
+    values = waypoint_values(76, 0.99)
+    assert values[-1] == 0.0 and values[-2] == 0.0
+    assert np.all(np.diff(values) >= 0)
+    assert values[0] == pytest.approx(-(1 - 0.99**74) / 0.01)
+
+
+def test_thresholds_grow_after_exactly_ten_consecutive_misses(point_demo_states):
+    rewarder = make(point_demo_states)
+    miss = np.array([0.4, 0.05])  # nearest is waypoint 4, outside its 0.02 threshold
+    for _ in range(9):
+        rewarder.compute(miss)
+    assert rewarder.thresholds[4, 1] == pytest.approx(0.02)
+    assert rewarder.miss_counts[4] == 9
+    rewarder.compute(miss)
+    np.testing.assert_allclose(rewarder.thresholds[4], [0.021, 0.021])
+    assert rewarder.miss_counts[4] == 0 and rewarder.growth_counts[4] == 1
+    np.testing.assert_allclose(rewarder.thresholds[3], [0.02, 0.02])
+
+
+def test_a_hit_resets_the_miss_count(point_demo_states):
+    rewarder = make(point_demo_states)
+    for _ in range(9):
+        rewarder.compute(np.array([0.4, 0.05]))
+    rewarder.compute(np.array([0.4, 0.0]))
+    assert rewarder.miss_counts[4] == 0
+    for _ in range(9):
+        rewarder.compute(np.array([0.4, 0.05]))
+    assert rewarder.thresholds[4, 0] == pytest.approx(0.02)
+
+
+def test_step_multiplier_widens_thresholds_where_the_demo_moves_fast():
+    demo = np.array([[0.0], [0.01], [0.1], [0.11]])
+    rewarder = make(demo, initial_threshold=0.02, threshold_step_multiplier=2.0)
+    np.testing.assert_allclose(rewarder.thresholds[:, 0], [0.02, 0.18, 0.18, 0.02])
+
+
+def test_state_dict_round_trip_and_reset(point_demo_states):
+    rewarder = make(point_demo_states)
+    for _ in range(25):
+        rewarder.compute(np.array([0.4, 0.05]))
+    saved = rewarder.state_dict()
+    other = make(point_demo_states)
+    other.load_state_dict(saved)
+    np.testing.assert_array_equal(other.thresholds, rewarder.thresholds)
+    np.testing.assert_array_equal(other.miss_counts, rewarder.miss_counts)
+    rewarder.reset()
+    np.testing.assert_array_equal(rewarder.thresholds, rewarder.initial_thresholds)
+    with pytest.raises(ValueError, match="another demonstration"):
+        make(point_demo_states[:5]).load_state_dict(saved)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"gamma": 1.0}, "gamma"),
+        ({"max_episode_steps": 0}, "max_episode_steps"),
+        ({"initial_threshold": -0.1}, "initial_threshold"),
+        ({"initial_threshold": 0.0, "threshold_step_multiplier": 0.0}, "could ever be proximal"),
+        ({"misses_before_growth": 0}, "misses_before_growth"),
+    ],
+)
+def test_config_validation(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        WaypointRewardConfig(**kwargs)
+
+
+def test_rejects_bad_demo_and_features(point_demo_states):
+    with pytest.raises(ValueError, match="at least 2|shape"):
+        WaypointRewarder(demo_features=np.zeros((1, 2)), config=WaypointRewardConfig())
+    with pytest.raises(ValueError, match="NaN"):
+        WaypointRewarder(demo_features=np.array([[0.0], [np.nan]]), config=WaypointRewardConfig())
+    with pytest.raises(ValueError, match="feature_scale"):
+        WaypointRewarder(demo_features=point_demo_states, config=WaypointRewardConfig(), feature_scale=np.ones(3))
+    with pytest.raises(ValueError, match="shape"):
+        make(point_demo_states).compute(np.zeros(3))

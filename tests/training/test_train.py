@@ -1,0 +1,77 @@
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+import yaml
+
+from wayex.algorithms import WayExSAC
+from wayex.errors import RunFolderError
+from wayex.evaluate import evaluate_run
+from wayex.training import TrainConfig, load_run, train
+
+pytestmark = pytest.mark.integration
+
+TINY = dict(steps=300, learning_starts=100, waypoint_warmup_steps=50, eval_freq=150, eval_episodes=1,
+            batch_size=32, net_arch=(32, 32), progress=False, buffer_size=1000)
+
+
+@pytest.fixture(scope="module")
+def wayex_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "wayex"
+    result = train(TrainConfig(out=str(out), seed=1, **TINY))
+    return result
+
+
+def test_run_folder_has_every_output(wayex_run):
+    names = {p.name for p in wayex_run.run_dir.iterdir()}
+    assert {"config.yaml", "model.zip", "demo.npz", "rewarder_state.npz", "curriculum_state.json",
+            "evaluations.csv", "learning_curve.png", "summary.json", "tb"} <= names
+    rows = list(csv.DictReader(open(wayex_run.run_dir / "evaluations.csv")))
+    assert [int(r["timesteps"]) for r in rows] == [0, 150, 300]
+    assert set(rows[0]) == {"timesteps", "success_demo", "success_sigma", "mean_return", "sigma", "best_waypoint", "wall_time"}
+    config = yaml.safe_load((wayex_run.run_dir / "config.yaml").read_text())
+    assert config["target"] == "bound" and config["batch_size"] == 32 and config["net_arch"] == [32, 32]
+
+
+def test_model_loads_with_the_class_and_the_run_loads_back(wayex_run):
+    model = WayExSAC.load(wayex_run.run_dir / "model.zip", device="cpu")
+    assert model.target_mode == "bound" and model.num_timesteps == 300
+    config, loaded, demo = load_run(wayex_run.run_dir)
+    assert config.steps == 300 and demo.task_id == "door-open"
+    obs = np.zeros(39, dtype=np.float32)
+    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+
+
+def test_rewarder_state_was_updated_and_saved(wayex_run):
+    with np.load(wayex_run.run_dir / "rewarder_state.npz") as state:
+        assert state["miss_counts"].sum() + state["growth_counts"].sum() > 0
+
+
+def test_a_run_folder_is_never_overwritten(wayex_run):
+    before = (wayex_run.run_dir / "model.zip").read_bytes()
+    with pytest.raises(RunFolderError, match="already exists"):
+        train(TrainConfig(out=str(wayex_run.run_dir), **TINY))
+    assert (wayex_run.run_dir / "model.zip").read_bytes() == before
+
+
+def test_eval_reports_demo_and_full_distribution(wayex_run):
+    report = evaluate_run(wayex_run.run_dir, episodes=1, seed=0)
+    assert set(report["placements"]) == {"demo", "trained_sigma", "full_distribution"}
+    assert (wayex_run.run_dir / "eval_seed0_n1.json").is_file()
+
+
+@pytest.mark.parametrize("method, target", [("wayex", "paper"), ("sac-sparse", "bound")])
+def test_other_methods_train(tmp_path, method, target):
+    result = train(TrainConfig(out=str(tmp_path / method), method=method, target=target, **TINY))
+    assert (result.run_dir / "model.zip").is_file()
+
+
+def test_same_seed_same_run(tmp_path):
+    first = train(TrainConfig(out=str(tmp_path / "a"), **{**TINY, "steps": 200, "eval_freq": 200}))
+    second = train(TrainConfig(out=str(tmp_path / "b"), **{**TINY, "steps": 200, "eval_freq": 200}))
+    a = WayExSAC.load(first.run_dir / "model.zip", device="cpu")
+    b = WayExSAC.load(second.run_dir / "model.zip", device="cpu")
+    for pa, pb in zip(a.policy.parameters(), b.policy.parameters()):
+        np.testing.assert_array_equal(pa.detach().numpy(), pb.detach().numpy())
