@@ -32,6 +32,14 @@ def _strip_optional(tp: Any) -> tuple[Any, bool]:
     return tp, False
 
 
+def _none_or(convert: Any) -> Any:
+    def parse(text: str) -> Any:
+        return None if text.lower() == "none" else convert(text)
+
+    parse.__name__ = getattr(convert, "__name__", "value")  # argparse names the type in its errors
+    return parse
+
+
 def add_dataclass_options(parser: argparse.ArgumentParser, cls: type, *, skip: set[str] = frozenset()) -> None:
     """Add one option per field of ``cls`` (booleans get ``--x/--no-x``).
 
@@ -55,8 +63,10 @@ def add_dataclass_options(parser: argparse.ArgumentParser, cls: type, *, skip: s
         elif get_origin(tp) is tuple:
             parser.add_argument(flag, type=get_args(tp)[0], nargs="+", default=default, help=help_text)
         else:
-            convert = tp if tp in (int, float, str) else str
-            parser.add_argument(flag, type=convert, default=default, help=help_text, metavar=f.name.upper() if not optional else None)
+            base = tp if tp in (int, float, str) else str
+            convert = _none_or(base) if optional else base
+            parser.add_argument(flag, type=convert, default=default, help=help_text + (" ('none' to unset)" if optional else ""),
+                                metavar=f.name.upper())
 
 
 def dataclass_from_args(cls: type, args: argparse.Namespace, **overrides: Any) -> Any:

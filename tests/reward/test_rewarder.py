@@ -132,3 +132,16 @@ def test_rejects_bad_demo_and_features(point_demo_states):
         WaypointRewarder(demo_features=point_demo_states, config=WaypointRewardConfig(), feature_scale=np.ones(3))
     with pytest.raises(ValueError, match="shape"):
         make(point_demo_states).compute(np.zeros(3))
+
+
+def test_growth_stops_at_the_cap(point_demo_states):
+    rewarder = make(point_demo_states, max_threshold_growth=1.5)
+    for _ in range(10 * 40):
+        rewarder.compute(np.array([0.4, 0.2]))
+    np.testing.assert_allclose(rewarder.thresholds[4], [0.03, 0.03])
+    unbounded = make(point_demo_states, max_threshold_growth=None)
+    for _ in range(10 * 40):
+        unbounded.compute(np.array([0.4, 0.2]))
+    np.testing.assert_allclose(unbounded.thresholds[4], [0.06, 0.06])
+    with pytest.raises(ValueError, match="max_threshold_growth"):
+        WaypointRewardConfig(max_threshold_growth=0.5)

@@ -41,6 +41,13 @@ class WaypointRewardConfig:
     """§III-C: consecutive misses (the waypoint is the nearest one but the state is not within its
     thresholds) before that waypoint's thresholds grow by ``threshold_growth``."""
 
+    max_threshold_growth: float | None = 1.5
+    """Not in the paper. Thresholds never grow past this multiple of their initial value (None:
+    unbounded, the paper's rule). Unbounded growth rewards states the demo never passed through:
+    on door-open the agent presses the handle from the wrong side, waypoint 39 is its nearest,
+    misses grow that waypoint's box until the wrong side counts as proximal, and the agent parks
+    there (docs/design.md)."""
+
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma < 1.0:
             raise ValueError(f"gamma must be in (0, 1), got {self.gamma}")
@@ -52,6 +59,8 @@ class WaypointRewardConfig:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value}")
         if self.initial_threshold == 0.0 and self.threshold_step_multiplier == 0.0:
             raise ValueError("initial_threshold and threshold_step_multiplier are both 0: no state could ever be proximal")
+        if self.max_threshold_growth is not None and not self.max_threshold_growth >= 1.0:
+            raise ValueError(f"max_threshold_growth must be >= 1 (or None for no cap), got {self.max_threshold_growth}")
         if self.misses_before_growth < 1:
             raise ValueError(f"misses_before_growth must be >= 1, got {self.misses_before_growth}")
 

@@ -155,7 +155,8 @@ class WaypointRewarder:
         """Score one state reached online and update the miss counter of its nearest waypoint.
 
         A hit resets that waypoint's counter; the ``misses_before_growth``-th consecutive miss grows
-        its thresholds by ``threshold_growth`` and restarts the count.
+        its thresholds by ``threshold_growth`` (up to ``max_threshold_growth`` times their initial
+        value) and restarts the count.
 
         :param features: one state's features, shape (K,), unscaled.
         """
@@ -169,7 +170,10 @@ class WaypointRewarder:
         else:
             self.miss_counts[t] += 1
             if self.miss_counts[t] >= self.config.misses_before_growth:
-                self.thresholds[t] += self.config.threshold_growth
+                grown = self.thresholds[t] + self.config.threshold_growth
+                if self.config.max_threshold_growth is not None:
+                    grown = np.minimum(grown, self.config.max_threshold_growth * self.initial_thresholds[t])
+                self.thresholds[t] = grown
                 self.growth_counts[t] += 1
                 self.miss_counts[t] = 0
         return result

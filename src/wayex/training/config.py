@@ -56,6 +56,8 @@ class TrainConfig:
     """eps: threshold growth of a waypoint missed misses_before_growth times in a row (§III-C)."""
     misses_before_growth: int = 10
     """Consecutive misses before a waypoint's thresholds grow (§III-C)."""
+    max_threshold_growth: float | None = 1.5
+    """Cap on threshold growth, as a multiple of the initial thresholds (None: unbounded, the paper's rule)."""
     expansion: bool = True
     """Knowledge expansion (Eq. 4): grow the start/goal noise sigma while the agent succeeds."""
     expansion_window: int = 25

@@ -80,6 +80,7 @@ def build_rewarder(config: TrainConfig, demo: Demonstration) -> WaypointRewarder
         threshold_step_multiplier=config.threshold_step_multiplier,
         threshold_growth=config.threshold_growth,
         misses_before_growth=config.misses_before_growth,
+        max_threshold_growth=config.max_threshold_growth,
     )
     return WaypointRewarder(demo_features=demo.states, config=reward_config, feature_scale=np.array(spec.feature_scale))
 
