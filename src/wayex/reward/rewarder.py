@@ -32,7 +32,7 @@ def waypoint_values(num_waypoints: int, gamma: float) -> np.ndarray:
         raise ValueError(f"a demonstration needs at least 2 states, got {num_waypoints}")
     last = num_waypoints - 1
     remaining_costs = np.maximum(last - np.arange(num_waypoints) - 1, 0)
-    return -(1.0 - gamma**remaining_costs) / (1.0 - gamma)
+    return 0.0 - (1.0 - gamma**remaining_costs) / (1.0 - gamma)  # 0.0 - x: no -0.0 at the goal
 
 
 @dataclass(frozen=True)
