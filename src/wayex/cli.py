@@ -133,8 +133,8 @@ def main(argv: list[str] | None = None) -> int:
     except (WayexError, ValueError) as exc:
         print(f"wayex: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("wayex: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        print(f"wayex: interrupted{': ' + str(exc) if str(exc) else ''}", file=sys.stderr)
         return 130
 
 

@@ -31,9 +31,10 @@ def door_open_spec() -> TaskSpec:
             "handle_minus_goal_z",
             "gripper_opening",
         ),
-        # The gripper opening spans 0.3-1.0 (unitless) against centimetre-scale positions: 0.1 keeps
-        # it from deciding the nearest waypoint on its own (prototype finding, docs/design.md).
-        feature_scale=(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.1),
+        # The gripper opening spans 0.3-1.0 (unitless) against centimetre-scale positions, and the
+        # door opens whatever the fingers do: at weight 0.1 the scripted policy itself, run with an
+        # open gripper, succeeds yet is proximal on 7 % of its steps; at 0.02, 67 % (docs/design.md).
+        feature_scale=(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.02),
         placement_names=("door_x", "door_y", "door_z"),
         description="Meta-World v3 door-open-v3: open a door with a revolving joint",
         extra={"env_name": "door-open-v3"},

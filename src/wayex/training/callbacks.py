@@ -115,7 +115,7 @@ class EvaluationCallback(BaseCallback):
 
 
 class ProgressCallback(BaseCallback):
-    """A tqdm bar: steps/s, training success rate (last 25 episodes), sigma, best waypoint.
+    """A rich progress bar: steps/s, training success rate (last 25 episodes), sigma, best waypoint.
 
     :param total_steps: the run's budget.
     :param schedule: the knowledge-expansion state, or None.
@@ -129,17 +129,39 @@ class ProgressCallback(BaseCallback):
         self.enabled = enabled
         self.successes: deque[bool] = deque(maxlen=25)
         self.best_waypoints: deque[int] = deque(maxlen=25)
-        self.bar: Any = None
+        self._progress: Any = None
+        self._task: Any = None
+        self._rate_mark = (0.0, 0)
+
+    def _fields(self) -> dict[str, str]:
+        now, steps = time.time(), self.num_timesteps
+        mark_time, mark_steps = self._rate_mark
+        rate = (steps - mark_steps) / (now - mark_time) if now > mark_time and steps > mark_steps else 0.0
+        self._rate_mark = (now, steps)
+        return {
+            "sps": f"{rate:5.1f}",
+            "success": f"{np.mean(self.successes) if self.successes else 0.0:.2f}",
+            "sigma": f"{self.schedule.sigma:.3f}" if self.schedule is not None else "-",
+            "waypoint": f"{max(self.best_waypoints)}" if self.best_waypoints else "-",
+        }
 
     def _on_training_start(self) -> None:
-        if self.enabled:
-            from tqdm.rich import tqdm as rich_tqdm  # rich rendering, tqdm's rate maths
+        if not self.enabled:
+            return
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-            import warnings
-
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                self.bar = rich_tqdm(total=self.total_steps, unit="step", initial=self.num_timesteps)
+        self._progress = Progress(
+            BarColumn(bar_width=20),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[sps]} steps/s"),
+            TextColumn("success {task.fields[success]}"),
+            TextColumn("sigma {task.fields[sigma]}"),
+            TextColumn("waypoint {task.fields[waypoint]}"),
+            TimeRemainingColumn(),
+        )
+        self._progress.start()
+        self._rate_mark = (time.time(), self.num_timesteps)
+        self._task = self._progress.add_task("train", total=self.total_steps, completed=self.num_timesteps, **self._fields())
 
     def _on_step(self) -> bool:
         for done, info in zip(self.locals["dones"], self.locals["infos"]):
@@ -148,23 +170,16 @@ class ProgressCallback(BaseCallback):
                 episode = info.get("waypoint_episode")
                 if episode is not None:
                     self.best_waypoints.append(episode["best_index"])
-                if self.successes:
-                    self.logger.record("rollout/train_success_rate", float(np.mean(self.successes)))
-        if self.bar is not None:
-            self.bar.update(self.training_env.num_envs)
-            if self.n_calls % 200 == 0:
-                postfix = {"success": f"{np.mean(self.successes) if self.successes else 0.0:.2f}"}
-                if self.schedule is not None:
-                    postfix["sigma"] = f"{self.schedule.sigma:.3f}"
-                if self.best_waypoints:
-                    postfix["waypoint"] = f"{max(self.best_waypoints)}"
-                self.bar.set_postfix(postfix, refresh=False)
+                self.logger.record("rollout/train_success_rate", float(np.mean(self.successes)))
+        if self._progress is not None and self.n_calls % 250 == 0:
+            self._progress.update(self._task, completed=self.num_timesteps, **self._fields())
         return True
 
     def _on_training_end(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-            self.bar = None
+        if self._progress is not None:
+            self._progress.update(self._task, completed=self.num_timesteps, **self._fields())
+            self._progress.stop()
+            self._progress = None
 
 
 class WaypointLoggingCallback(BaseCallback):

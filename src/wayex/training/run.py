@@ -43,15 +43,14 @@ class RunResult:
     evaluations: list[dict[str, float]]
 
 
-def prepare_run_dir(config: TrainConfig) -> Path:
-    """Create the run folder; refuse to reuse one that holds anything.
+def check_run_dir(config: TrainConfig) -> Path:
+    """The run folder a config writes to, refusing one that already holds anything.
 
     :raises RunFolderError: if the folder exists and is not empty.
     """
     run_dir = Path(config.out) if config.out else Path("runs") / config.run_name
     if run_dir.exists() and (not run_dir.is_dir() or any(run_dir.iterdir())):
         raise RunFolderError(f"run folder {str(run_dir)!r} already exists and is not empty: choose another --out or remove it")
-    run_dir.mkdir(parents=True, exist_ok=True)
     return run_dir
 
 
@@ -122,9 +121,10 @@ def train(config: TrainConfig) -> RunResult:
     """
     entry = get_task(config.task)
     spec = entry.spec
+    run_dir = check_run_dir(config)
     demo = resolve_demo(config)
     demo.check_task(config.task, spec.feature_names)
-    run_dir = prepare_run_dir(config)
+    run_dir.mkdir(parents=True, exist_ok=True)
     if config.torch_threads is not None:
         th.set_num_threads(config.torch_threads)
     write_yaml_atomic(run_dir / CONFIG_FILE, config.to_dict())
@@ -181,11 +181,16 @@ def train(config: TrainConfig) -> RunResult:
         callbacks.append(KnowledgeExpansionCallback(schedule))
     if rewarder is not None:
         callbacks.append(WaypointLoggingCallback(rewarder))
-    model.learn(total_timesteps=config.steps, callback=CallbackList(callbacks), tb_log_name="run", progress_bar=False)
+    interrupted = False
+    try:
+        model.learn(total_timesteps=config.steps, callback=CallbackList(callbacks), tb_log_name="run", progress_bar=False)
+    except KeyboardInterrupt:
+        interrupted = True  # keep what was learned: save below, then let the interrupt through
     _save_model(model, run_dir / MODEL_FILE)
     _save_state(run_dir, rewarder, schedule)
     evaluations = callbacks[0].rows
     summary = {
+        "interrupted": interrupted,
         "run_name": config.run_name,
         "timesteps": int(model.num_timesteps),
         "final_success_demo": evaluations[-1]["success_demo"],
@@ -199,6 +204,8 @@ def train(config: TrainConfig) -> RunResult:
     write_json_atomic(run_dir / SUMMARY_FILE, summary)
     vec_env.close()
     eval_env.close()
+    if interrupted:
+        raise KeyboardInterrupt(f"training interrupted at step {model.num_timesteps}; model saved in {run_dir}")
     return RunResult(run_dir=run_dir, final_success_demo=summary["final_success_demo"], evaluations=evaluations)
 
 
