@@ -7,6 +7,7 @@ from wayex.reward import WaypointRewardConfig, WaypointRewarder, waypoint_values
 
 
 def make(demo: np.ndarray, **overrides) -> WaypointRewarder:
+    overrides.setdefault("growth_window", None)  # the paper's rule unless a test says otherwise
     config = WaypointRewardConfig(
         gamma=overrides.pop("gamma", 0.9),
         max_episode_steps=overrides.pop("max_episode_steps", 10),
@@ -102,7 +103,9 @@ def test_state_dict_round_trip_and_reset(point_demo_states):
     other.load_state_dict(saved)
     np.testing.assert_array_equal(other.thresholds, rewarder.thresholds)
     np.testing.assert_array_equal(other.miss_counts, rewarder.miss_counts)
-    rewarder.reset()
+    rewarder.reset()  # a new episode keeps what was learned
+    np.testing.assert_array_equal(rewarder.thresholds, other.thresholds)
+    rewarder.forget()
     np.testing.assert_array_equal(rewarder.thresholds, rewarder.initial_thresholds)
     with pytest.raises(ValueError, match="another demonstration"):
         make(point_demo_states[:5]).load_state_dict(saved)
@@ -145,3 +148,30 @@ def test_growth_stops_at_the_cap(point_demo_states):
     np.testing.assert_allclose(unbounded.thresholds[4], [0.06, 0.06])
     with pytest.raises(ValueError, match="max_threshold_growth"):
         WaypointRewardConfig(max_threshold_growth=0.5)
+
+
+def test_growth_window_counts_only_misses_just_ahead_of_the_last_hit(point_demo_states):
+    rewarder = make(point_demo_states, growth_window=2)
+    miss_at_4 = np.array([0.4, 0.05])
+    rewarder.reset()
+    for _ in range(20):  # no hit yet this episode: nothing counts
+        rewarder.compute(miss_at_4)
+    assert rewarder.growth_counts[4] == 0 and rewarder.miss_counts[4] == 0
+    rewarder.compute(np.array([0.8, 0.0]))  # hit waypoint 0: 4 is too far ahead
+    for _ in range(20):
+        rewarder.compute(miss_at_4)
+    assert rewarder.growth_counts[4] == 0
+    rewarder.compute(np.array([0.2, 0.0]))  # hit waypoint 6: 4 is behind
+    for _ in range(20):
+        rewarder.compute(miss_at_4)
+    assert rewarder.growth_counts[4] == 0
+    rewarder.compute(np.array([0.5, 0.0]))  # hit waypoint 3: 4 is next
+    for _ in range(10):
+        rewarder.compute(miss_at_4)
+    assert rewarder.growth_counts[4] == 1
+    rewarder.reset()  # a new episode forgets the last hit
+    for _ in range(10):
+        rewarder.compute(miss_at_4)
+    assert rewarder.growth_counts[4] == 1
+    with pytest.raises(ValueError, match="growth_window"):
+        WaypointRewardConfig(growth_window=0)

@@ -41,7 +41,14 @@ class WaypointRewardConfig:
     """§III-C: consecutive misses (the waypoint is the nearest one but the state is not within its
     thresholds) before that waypoint's thresholds grow by ``threshold_growth``."""
 
-    max_threshold_growth: float | None = 1.5
+    growth_window: int | None = 5
+    """Not in the paper. A miss counts towards growth only if the episode's last proximal waypoint
+    is one of the ``growth_window`` waypoints just before the missed one: the agent is following the
+    demo and narrowly misses its next box. None: every miss counts (the paper's rule), which lets
+    a state the demo never passed through grow a far-ahead waypoint's box until it counts as
+    proximal (docs/design.md)."""
+
+    max_threshold_growth: float | None = None
     """Not in the paper. Thresholds never grow past this multiple of their initial value (None:
     unbounded, the paper's rule). Unbounded growth rewards states the demo never passed through:
     on door-open the agent presses the handle from the wrong side, waypoint 39 is its nearest,
@@ -61,6 +68,8 @@ class WaypointRewardConfig:
             raise ValueError("initial_threshold and threshold_step_multiplier are both 0: no state could ever be proximal")
         if self.max_threshold_growth is not None and not self.max_threshold_growth >= 1.0:
             raise ValueError(f"max_threshold_growth must be >= 1 (or None for no cap), got {self.max_threshold_growth}")
+        if self.growth_window is not None and self.growth_window < 1:
+            raise ValueError(f"growth_window must be >= 1 (or None: every miss counts), got {self.growth_window}")
         if self.misses_before_growth < 1:
             raise ValueError(f"misses_before_growth must be >= 1, got {self.misses_before_growth}")
 

@@ -93,6 +93,7 @@ class WaypointRewarder:
         self.thresholds = self.initial_thresholds.copy()
         self.miss_counts = np.zeros(len(demo), dtype=np.int64)
         self.growth_counts = np.zeros(len(demo), dtype=np.int64)
+        self.last_proximal: int | None = None
 
     @property
     def num_waypoints(self) -> int:
@@ -110,10 +111,15 @@ class WaypointRewarder:
         return thresholds
 
     def reset(self) -> None:
-        """Forget everything learned online: thresholds and miss counters back to their start.
+        """Start a new episode: forget the episode's last proximal waypoint.
 
-        Not called between episodes: thresholds are learned over the whole run.
+        Thresholds and miss counters are learned over the whole run and survive; see :meth:`forget`.
         """
+        self.last_proximal = None
+
+    def forget(self) -> None:
+        """Forget everything learned online: thresholds and miss counters back to their start."""
+        self.last_proximal = None
         self.thresholds = self.initial_thresholds.copy()
         self.miss_counts[:] = 0
         self.growth_counts[:] = 0
@@ -154,9 +160,11 @@ class WaypointRewarder:
     def compute(self, features: np.ndarray) -> WaypointScore:
         """Score one state reached online and update the miss counter of its nearest waypoint.
 
-        A hit resets that waypoint's counter; the ``misses_before_growth``-th consecutive miss grows
-        its thresholds by ``threshold_growth`` (up to ``max_threshold_growth`` times their initial
-        value) and restarts the count.
+        A hit resets that waypoint's counter. A miss counts when the episode's last proximal waypoint
+        lies within ``growth_window`` waypoints before the missed one (always, for None); the
+        ``misses_before_growth``-th consecutive counted miss grows its thresholds by
+        ``threshold_growth`` (up to ``max_threshold_growth`` times their initial value) and
+        restarts the count. Call :meth:`reset` at the start of every episode.
 
         :param features: one state's features, shape (K,), unscaled.
         """
@@ -165,9 +173,11 @@ class WaypointRewarder:
             raise ValueError(f"expected features of shape ({self.waypoints.shape[1]},), got {x.shape}")
         result = self.score(x)[0]
         t = result.index
+        window = self.config.growth_window
         if result.proximal:
             self.miss_counts[t] = 0
-        else:
+            self.last_proximal = t
+        elif window is None or (self.last_proximal is not None and t - window <= self.last_proximal < t):
             self.miss_counts[t] += 1
             if self.miss_counts[t] >= self.config.misses_before_growth:
                 grown = self.thresholds[t] + self.config.threshold_growth

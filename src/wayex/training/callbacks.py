@@ -35,7 +35,7 @@ class EvaluationCallback(BaseCallback):
     :param deterministic: evaluate the mean action.
     :param seed: placement seed base.
     :param title: plot title.
-    :param on_evaluation: called after each evaluation (saves the rewarder state).
+    :param on_evaluation: called after each evaluation (saves the model and the rewarder state).
     """
 
     def __init__(

@@ -56,7 +56,9 @@ class TrainConfig:
     """eps: threshold growth of a waypoint missed misses_before_growth times in a row (§III-C)."""
     misses_before_growth: int = 10
     """Consecutive misses before a waypoint's thresholds grow (§III-C)."""
-    max_threshold_growth: float | None = 1.5
+    growth_window: int | None = 5
+    """A miss grows thresholds only if the episode's last proximal waypoint is at most this many before the missed one (None: every miss, the paper's rule)."""
+    max_threshold_growth: float | None = None
     """Cap on threshold growth, as a multiple of the initial thresholds (None: unbounded, the paper's rule)."""
     expansion: bool = True
     """Knowledge expansion (Eq. 4): grow the start/goal noise sigma while the agent succeeds."""

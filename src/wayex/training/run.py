@@ -79,6 +79,7 @@ def build_rewarder(config: TrainConfig, demo: Demonstration) -> WaypointRewarder
         threshold_step_multiplier=config.threshold_step_multiplier,
         threshold_growth=config.threshold_growth,
         misses_before_growth=config.misses_before_growth,
+        growth_window=config.growth_window,
         max_threshold_growth=config.max_threshold_growth,
     )
     return WaypointRewarder(demo_features=demo.states, config=reward_config, feature_scale=np.array(spec.feature_scale))
@@ -173,7 +174,7 @@ def train(config: TrainConfig) -> RunResult:
             deterministic=config.eval_deterministic,
             seed=config.seed * 1_000_003 + 17,
             title=f"{config.run_name}",
-            on_evaluation=lambda: _save_state(run_dir, rewarder, schedule),
+            on_evaluation=lambda: (_save_model(model, run_dir / MODEL_FILE), _save_state(run_dir, rewarder, schedule)),
         ),
         ProgressCallback(config.steps, schedule, enabled=config.progress),
     ]

@@ -48,6 +48,7 @@ class WaypointRewardWrapper(gym.Wrapper):
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
+        self.rewarder.reset()
         self._best_index, self._value_sum, self._steps = -1, 0.0, 0
         self._prev_value = self.rewarder.far_value
         self._score(info)
