@@ -25,13 +25,14 @@ def test_samples_carry_the_waypoint_values_of_their_own_transition(optimize_memo
     for i in range(10):
         obs = np.array([[i, 0.0]], dtype=np.float32)
         buffer.add(obs, obs + 1, np.array([[0.0]]), np.array([-float(i)]), np.array([False]),
-                   [{"waypoint_value": -10.0 * i, "waypoint_value_prev": -10.0 * i - 1}])
+                   [{"waypoint_value": -10.0 * i, "waypoint_value_prev": -10.0 * i - 1, "waypoint_proximal": i % 2 == 0}])
     np.random.seed(0)
     data = buffer.sample(64)
     i = data.observations[:, 0]
     th.testing.assert_close(data.rewards[:, 0], -i)
     th.testing.assert_close(data.waypoint_values[:, 0], -10.0 * i)
     th.testing.assert_close(data.waypoint_values_prev[:, 0], -10.0 * i - 1)
+    th.testing.assert_close(data.waypoint_proximal[:, 0], (i % 2 == 0).float())
     assert data.discounts is None
 
 
@@ -39,7 +40,7 @@ def test_time_outs_are_not_terminations():
     buffer = make_buffer()
     obs = np.zeros((1, 2), dtype=np.float32)
     buffer.add(obs, obs, np.zeros((1, 1)), np.array([-1.0]), np.array([True]),
-               [{"waypoint_value": -5.0, "waypoint_value_prev": -6.0, "TimeLimit.truncated": True}])
+               [{"waypoint_value": -5.0, "waypoint_value_prev": -6.0, "waypoint_proximal": True, "TimeLimit.truncated": True}])
     assert buffer.sample(4).dones.sum() == 0
 
 

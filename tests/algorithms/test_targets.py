@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import pytest
 import torch as th
 
 from wayex.algorithms.targets import TargetMode, waypoint_floor, wayex_target
@@ -47,3 +48,13 @@ def test_modes_given_as_strings_act_like_the_enum():
         th.testing.assert_close(
             wayex_target(mode.value, warming_up=False, **batch()), wayex_target(mode, warming_up=False, **batch())
         )
+
+
+def test_without_far_bootstrap_far_transitions_learn_the_floor_alone():
+    data = batch()
+    proximal = th.tensor([[1.0], [0.0], [0.0], [0.0]])
+    y = wayex_target(TargetMode.BOUND, warming_up=False, waypoint_proximal=proximal, far_bootstrap=False, **data)
+    # row 0 proximal: as before; rows 1 and 3 far: floor only; row 2 terminal: 0 whatever the proximity
+    th.testing.assert_close(y, th.tensor([[-10.0], [-19.0], [0.0], [-70.3]]))
+    with pytest.raises(ValueError, match="waypoint_proximal"):
+        wayex_target(TargetMode.BOUND, warming_up=False, far_bootstrap=False, **data)

@@ -23,10 +23,13 @@ class WaypointReplayBufferSamples(NamedTuple):
     """Eq. 3 of the state the transition reached, s_{n+1}; shape (B, 1)."""
     waypoint_values_prev: th.Tensor
     """Eq. 3 of the state the transition left, s_n; shape (B, 1)."""
+    waypoint_proximal: th.Tensor
+    """1 where s_{n+1} was within its nearest waypoint's thresholds, else 0; shape (B, 1)."""
 
 
 class WaypointReplayBuffer(ReplayBuffer):
-    """SB3 replay buffer that also keeps ``info["waypoint_value"]`` and ``info["waypoint_value_prev"]``.
+    """SB3 replay buffer that also keeps ``info["waypoint_value"]``, ``info["waypoint_value_prev"]``
+    and ``info["waypoint_proximal"]``.
 
     Values are read once, when the transition is added, so later growth of the thresholds does not
     rewrite history (as in Alg. 1, where r is computed during the roll-out).
@@ -37,6 +40,7 @@ class WaypointReplayBuffer(ReplayBuffer):
         super().__init__(*args, **kwargs)
         self.waypoint_values = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
         self.waypoint_values_prev = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
+        self.waypoint_proximal = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
 
     def add(
         self,
@@ -50,12 +54,14 @@ class WaypointReplayBuffer(ReplayBuffer):
         try:
             values = [info["waypoint_value"] for info in infos]
             prev = [info["waypoint_value_prev"] for info in infos]
+            proximal = [info["waypoint_proximal"] for info in infos]
         except KeyError:
             raise KeyError(
                 "WaypointReplayBuffer needs info['waypoint_value'] from every step: wrap the env in WaypointRewardWrapper"
             ) from None
         self.waypoint_values[self.pos] = np.asarray(values, dtype=np.float32)
         self.waypoint_values_prev[self.pos] = np.asarray(prev, dtype=np.float32)
+        self.waypoint_proximal[self.pos] = np.asarray(proximal, dtype=np.float32)
         super().add(obs, next_obs, action, reward, done, infos)
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> WaypointReplayBufferSamples:
@@ -65,6 +71,7 @@ class WaypointReplayBuffer(ReplayBuffer):
             *base,
             waypoint_values=self.to_torch(self.waypoint_values[batch_inds, env_indices].reshape(-1, 1)),
             waypoint_values_prev=self.to_torch(self.waypoint_values_prev[batch_inds, env_indices].reshape(-1, 1)),
+            waypoint_proximal=self.to_torch(self.waypoint_proximal[batch_inds, env_indices].reshape(-1, 1)),
         )
 
     def _samples_at(

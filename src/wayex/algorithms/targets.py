@@ -63,6 +63,8 @@ def wayex_target(
     waypoint_values: th.Tensor,
     waypoint_values_prev: th.Tensor,
     warming_up: bool,
+    waypoint_proximal: th.Tensor | None = None,
+    far_bootstrap: bool = True,
 ) -> th.Tensor:
     """The critic target of WayEx for a batch.
 
@@ -76,6 +78,11 @@ def wayex_target(
     :param waypoint_values_prev: W(s_n), shape (B, 1).
     :param warming_up: during the first updates (Alg. 1: 1000 steps) the critic learns from the
         waypoint floor alone.
+    :param waypoint_proximal: 1 where s_{n+1} was proximal to its nearest waypoint, shape (B, 1);
+        needed when ``far_bootstrap`` is False.
+    :param far_bootstrap: True (the paper): every transition may bootstrap from the critic. False:
+        a transition into a state near no waypoint learns the floor alone (the far value), so that
+        the critic cannot extrapolate demo values into regions no waypoint vouches for.
     """
     floor = waypoint_floor(
         mode,
@@ -88,5 +95,12 @@ def wayex_target(
     if warming_up:
         return floor
     if TargetMode(mode) is TargetMode.BOUND:
-        return th.maximum(floor, rewards + (1.0 - dones) * discounts * next_values)
-    return th.maximum(floor, (1.0 - dones) * discounts * next_values)
+        target = th.maximum(floor, rewards + (1.0 - dones) * discounts * next_values)
+    else:
+        target = th.maximum(floor, (1.0 - dones) * discounts * next_values)
+    if far_bootstrap:
+        return target
+    if waypoint_proximal is None:
+        raise ValueError("far_bootstrap=False needs waypoint_proximal")
+    keep = th.maximum(waypoint_proximal, dones) > 0
+    return th.where(keep, target, floor)

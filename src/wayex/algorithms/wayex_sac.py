@@ -25,6 +25,8 @@ class WayExSAC(SAC):
     :param env: as SAC.
     :param target_mode: ``bound`` (default) or ``paper``, see :class:`TargetMode`.
     :param waypoint_warmup_steps: gradient steps on the waypoint floor alone (Alg. 1: 1000).
+    :param far_bootstrap: whether transitions into states near no waypoint bootstrap from the
+        critic (the paper) or learn the far value alone (see :func:`wayex_target`).
     :param kwargs: every other SAC argument.
     """
 
@@ -35,6 +37,7 @@ class WayExSAC(SAC):
         *,
         target_mode: TargetMode | str = TargetMode.BOUND,
         waypoint_warmup_steps: int = 1000,
+        far_bootstrap: bool = True,
         **kwargs: Any,
     ) -> None:
         if kwargs.get("replay_buffer_class") not in (None, WaypointReplayBuffer):
@@ -46,6 +49,7 @@ class WayExSAC(SAC):
             raise ValueError(f"waypoint_warmup_steps must be >= 0, got {waypoint_warmup_steps}")
         self.target_mode = TargetMode(target_mode)
         self.waypoint_warmup_steps = waypoint_warmup_steps
+        self.far_bootstrap = far_bootstrap
         super().__init__(policy, env, **kwargs)
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
@@ -94,6 +98,8 @@ class WayExSAC(SAC):
                     waypoint_values=replay_data.waypoint_values,
                     waypoint_values_prev=replay_data.waypoint_values_prev,
                     warming_up=self._n_updates + gradient_step < self.waypoint_warmup_steps,
+                    waypoint_proximal=replay_data.waypoint_proximal,
+                    far_bootstrap=self.far_bootstrap,
                 )
                 bellman = replay_data.rewards + (1 - replay_data.dones) * discounts * next_values
                 floor_active.append((target_q_values > bellman).float().mean().item())

@@ -90,7 +90,11 @@ class EvaluationCallback(BaseCallback):
         sigma = self.schedule.sigma if self.schedule is not None else 0.0
         common = dict(episodes=self.episodes, demo_placement=self.demo_placement, deterministic=self.deterministic)
         at_demo = evaluate(self.model, self.eval_env, placement="demo", sigma=0.0, seed=self.seed, **common)
-        at_sigma = evaluate(self.model, self.eval_env, placement="demo", sigma=sigma, seed=self.seed + 100_000, **common)
+        at_sigma = (
+            evaluate(self.model, self.eval_env, placement="demo", sigma=sigma, seed=self.seed + 100_000, **common)
+            if sigma > 0
+            else at_demo  # the same placement: no need to play it twice
+        )
         row = {
             "timesteps": self.num_timesteps,
             "success_demo": at_demo.success_rate,

@@ -46,6 +46,8 @@ class TrainConfig:
     """Hidden layer sizes of actor and critics."""
     ent_coef: str = "auto"
     """SAC entropy coefficient: auto (tuned) or a number."""
+    far_bootstrap: bool = True
+    """Let transitions into states near no waypoint bootstrap from the critic (the paper); --no-far-bootstrap gives them the far value alone."""
     waypoint_warmup_steps: int = 1000
     """Updates on the waypoint floor alone before the critic's bootstrap enters the target (Alg. 1: 1000)."""
     initial_threshold: float = 0.02

@@ -156,6 +156,7 @@ def train(config: TrainConfig) -> RunResult:
             vec_env,
             target_mode=config.target,
             waypoint_warmup_steps=config.waypoint_warmup_steps,
+            far_bootstrap=config.far_bootstrap,
             tensorboard_log=tb_log,
             **kwargs,
         )
