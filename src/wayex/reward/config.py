@@ -22,9 +22,10 @@ class WaypointRewardConfig:
     """l_max of Eq. 3: the episode length. A state that is not near any waypoint scores
     ``-sum_{i=1}^{l_max} gamma^i``, about the worst return an episode can have."""
 
-    initial_threshold: float = 0.02
+    initial_threshold: float = 0.05
     """Initial value of every entry of the threshold vectors d_t (Eq. 2), in scaled feature units.
-    The paper gives no number; 0.02 (2 cm on position features) is the prototype's value."""
+    The paper gives no number. 5 cm on position features: at the prototype's 2 cm most states
+    are near no waypoint and the agent learns slowly (docs/design.md)."""
 
     threshold_step_multiplier: float = 2.0
     """Not in the paper. If > 0, waypoint t's threshold on feature k starts at

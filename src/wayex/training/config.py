@@ -40,8 +40,8 @@ class TrainConfig:
     """Replay buffer capacity (transitions)."""
     learning_starts: int = 1000
     """Random-action steps before the first update."""
-    tau: float = 0.005
-    """Polyak coefficient of the target critics."""
+    tau: float = 0.02
+    """Polyak coefficient of the target critics (SB3: 0.005). 0.02 lets over-estimated values off the demo fall back 4x sooner (docs/design.md)."""
     net_arch: tuple[int, ...] = (256, 256)
     """Hidden layer sizes of actor and critics."""
     ent_coef: str = "auto"
@@ -50,7 +50,7 @@ class TrainConfig:
     """Let transitions into states near no waypoint bootstrap from the critic (the paper); --no-far-bootstrap gives them the far value alone."""
     waypoint_warmup_steps: int = 1000
     """Updates on the waypoint floor alone before the critic's bootstrap enters the target (Alg. 1: 1000)."""
-    initial_threshold: float = 0.02
+    initial_threshold: float = 0.05
     """Initial proximity threshold of every waypoint feature (Eq. 2), scaled units."""
     threshold_step_multiplier: float = 2.0
     """Initial thresholds at least this times the demo's own step on each feature (0: uniform, as the paper)."""
