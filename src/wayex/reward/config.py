@@ -49,12 +49,12 @@ class WaypointRewardConfig:
     a state the demo never passed through grow a far-ahead waypoint's box until it counts as
     proximal (docs/design.md)."""
 
-    max_threshold_growth: float | None = None
-    """Not in the paper. Thresholds never grow past this multiple of their initial value (None:
-    unbounded, the paper's rule). Unbounded growth rewards states the demo never passed through:
-    on door-open the agent presses the handle from the wrong side, waypoint 39 is its nearest,
-    misses grow that waypoint's box until the wrong side counts as proximal, and the agent parks
-    there (docs/design.md)."""
+    max_threshold_growth: float | None = 1.0
+    """Not in the paper. Thresholds never grow past this multiple of their initial value; 1.0 (the
+    default) turns growth off, None is the paper's unbounded rule. Growth rewards wherever the
+    agent lingers near a waypoint it cannot reach: on door-open, pressing the handle from the wrong
+    side (waypoint 39) or over-shooting past it (waypoints 32-34) until the dead end counts as
+    proximal, and the agent parks there (docs/design.md)."""
 
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma < 1.0:

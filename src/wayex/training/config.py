@@ -60,8 +60,8 @@ class TrainConfig:
     """Consecutive misses before a waypoint's thresholds grow (§III-C)."""
     growth_window: int | None = 5
     """A miss grows thresholds only if the episode's last proximal waypoint is at most this many before the missed one (None: every miss, the paper's rule)."""
-    max_threshold_growth: float | None = None
-    """Cap on threshold growth, as a multiple of the initial thresholds (None: unbounded, the paper's rule)."""
+    max_threshold_growth: float | None = 1.0
+    """Cap on threshold growth, as a multiple of the initial thresholds: 1 (default) turns growth off, none is the paper's unbounded rule (docs/design.md)."""
     expansion: bool = True
     """Knowledge expansion (Eq. 4): grow the start/goal noise sigma while the agent succeeds."""
     expansion_window: int = 25
