@@ -7,7 +7,8 @@ from wayex.reward import WaypointRewardConfig, WaypointRewarder, waypoint_values
 
 
 def make(demo: np.ndarray, **overrides) -> WaypointRewarder:
-    overrides.setdefault("growth_window", None)  # the paper's rule unless a test says otherwise
+    overrides.setdefault("growth_window", None)  # the paper's growth rule unless a test says otherwise
+    overrides.setdefault("max_threshold_growth", None)
     config = WaypointRewardConfig(
         gamma=overrides.pop("gamma", 0.9),
         max_episode_steps=overrides.pop("max_episode_steps", 10),
@@ -142,7 +143,7 @@ def test_growth_stops_at_the_cap(point_demo_states):
     for _ in range(10 * 40):
         rewarder.compute(np.array([0.4, 0.2]))
     np.testing.assert_allclose(rewarder.thresholds[4], [0.03, 0.03])
-    unbounded = make(point_demo_states, max_threshold_growth=None)
+    unbounded = make(point_demo_states)
     for _ in range(10 * 40):
         unbounded.compute(np.array([0.4, 0.2]))
     np.testing.assert_allclose(unbounded.thresholds[4], [0.06, 0.06])
@@ -175,3 +176,13 @@ def test_growth_window_counts_only_misses_just_ahead_of_the_last_hit(point_demo_
     assert rewarder.growth_counts[4] == 1
     with pytest.raises(ValueError, match="growth_window"):
         WaypointRewardConfig(growth_window=0)
+
+
+def test_default_config_does_not_grow(point_demo_states):
+    rewarder = WaypointRewarder(demo_features=point_demo_states, config=WaypointRewardConfig(threshold_step_multiplier=0.0))
+    rewarder.reset()
+    rewarder.compute(np.array([0.5, 0.0]))
+    for _ in range(100):
+        rewarder.compute(np.array([0.4, 0.2]))
+    np.testing.assert_array_equal(rewarder.thresholds, rewarder.initial_thresholds)
+    assert rewarder.growth_counts.sum() == 0 and rewarder.miss_counts[4] == 0  # misses counted, growth capped

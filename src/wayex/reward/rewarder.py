@@ -183,8 +183,9 @@ class WaypointRewarder:
                 grown = self.thresholds[t] + self.config.threshold_growth
                 if self.config.max_threshold_growth is not None:
                     grown = np.minimum(grown, self.config.max_threshold_growth * self.initial_thresholds[t])
+                if np.any(grown > self.thresholds[t]):
+                    self.growth_counts[t] += 1
                 self.thresholds[t] = grown
-                self.growth_counts[t] += 1
                 self.miss_counts[t] = 0
         return result
 
