@@ -44,9 +44,18 @@ def test_model_loads_with_the_class_and_the_run_loads_back(wayex_run):
     np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
 
 
-def test_rewarder_state_was_updated_and_saved(wayex_run):
+def test_rewarder_state_is_saved_and_restorable(wayex_run):
+    from wayex.demo import load_demos
+    from wayex.training.run import build_rewarder
+
+    config, _, demo = load_run(wayex_run.run_dir)
+    rewarder = build_rewarder(config, demo)
     with np.load(wayex_run.run_dir / "rewarder_state.npz") as state:
-        assert state["miss_counts"].sum() + state["growth_counts"].sum() > 0
+        saved = {key: state[key] for key in state.files}
+    assert saved["thresholds"].shape == (demo.num_states, 7)
+    rewarder.load_state_dict(saved)
+    np.testing.assert_array_equal(rewarder.thresholds, saved["thresholds"])
+    assert load_demos(wayex_run.run_dir / "demo.npz")[0].num_states == demo.num_states
 
 
 def test_a_run_folder_is_never_overwritten(wayex_run):
