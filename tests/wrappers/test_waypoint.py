@@ -1,0 +1,63 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wayex.reward import WaypointRewardConfig, WaypointRewarder
+from wayex.wrappers import WaypointRewardWrapper
+
+
+def make_wrapped(point_env, point_demo_states):
+    rewarder = WaypointRewarder(
+        demo_features=point_demo_states,
+        config=WaypointRewardConfig(gamma=0.9, max_episode_steps=20, initial_threshold=0.02, threshold_step_multiplier=0.0),
+    )
+    return WaypointRewardWrapper(point_env, rewarder), rewarder
+
+
+def test_info_carries_both_ends_of_each_transition(point_env, point_demo_states):
+    env, rewarder = make_wrapped(point_env, point_demo_states)
+    _, info = env.reset(seed=0)
+    assert info["waypoint_index"] == 0 and info["waypoint_proximal"]
+    start_value = info["waypoint_value"]
+    _, reward, _, _, info = env.step(np.array([-1.0, 0.0], dtype=np.float32))  # along the demo to waypoint 1
+    assert reward == -1.0  # the task's reward is untouched
+    assert info["waypoint_value_prev"] == start_value
+    assert info["waypoint_index"] == 1 and info["waypoint_value"] == pytest.approx(rewarder.values[1])
+    _, _, _, _, info2 = env.step(np.array([0.0, 1.0], dtype=np.float32))  # off the demo
+    assert not info2["waypoint_proximal"] and info2["waypoint_value"] == pytest.approx(rewarder.far_value)
+    assert info2["waypoint_value_prev"] == info["waypoint_value"]
+
+
+def test_episode_summary_at_the_end(point_env, point_demo_states):
+    env, _ = make_wrapped(point_env, point_demo_states)
+    env.reset(seed=0)
+    for _ in range(7):
+        _, _, terminated, truncated, info = env.step(np.array([-1.0, 0.0], dtype=np.float32))
+    while not (terminated or truncated):
+        _, _, terminated, truncated, info = env.step(np.array([-1.0, 0.0], dtype=np.float32))
+    assert info["is_success"] and info["waypoint_episode"]["best_index"] >= 7
+    assert info["waypoint_episode"]["num_waypoints"] == 9
+
+
+def test_reset_starts_a_new_episode_for_the_rewarder(point_env, point_demo_states):
+    env, rewarder = make_wrapped(point_env, point_demo_states)
+    env.reset(seed=0)
+    assert rewarder.last_proximal == 0
+    env.step(np.array([-1.0, 0.0], dtype=np.float32))
+    assert rewarder.last_proximal == 1
+    env.reset(seed=1)
+    assert rewarder.last_proximal == 0
+
+
+def test_needs_features_in_info(point_env, point_demo_states):
+    import gymnasium as gym
+
+    class NoFeatures(gym.Wrapper):
+        def reset(self, **kwargs):
+            obs, info = self.env.reset(**kwargs)
+            return obs, {}
+
+    _, rewarder = make_wrapped(point_env, point_demo_states)
+    with pytest.raises(KeyError, match="features"):
+        WaypointRewardWrapper(NoFeatures(point_env), rewarder).reset(seed=0)
