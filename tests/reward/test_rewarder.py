@@ -186,3 +186,14 @@ def test_default_config_does_not_grow(point_demo_states):
         rewarder.compute(np.array([0.4, 0.2]))
     np.testing.assert_array_equal(rewarder.thresholds, rewarder.initial_thresholds)
     assert rewarder.growth_counts.sum() == 0 and rewarder.miss_counts[4] == 0  # misses counted, growth capped
+
+
+def test_near_value_slope_falls_off_with_box_widths(point_demo_states):
+    rewarder = make(point_demo_states, near_value_slope=2.0)
+    inside = rewarder.score(np.array([0.4, 0.01]))[0]
+    one_width_out = rewarder.score(np.array([0.4, 0.04]))[0]  # 0.02 past a 0.02 box: e = 1
+    far = rewarder.score(np.array([0.4, 0.5]))[0]
+    assert inside.proximal and not one_width_out.proximal
+    assert one_width_out.value == pytest.approx(rewarder.values[4] - 2.0)
+    assert far.value == pytest.approx(rewarder.far_value)
+    assert make(point_demo_states).score(np.array([0.4, 0.04]))[0].value == pytest.approx(rewarder.far_value)

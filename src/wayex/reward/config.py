@@ -56,12 +56,18 @@ class WaypointRewardConfig:
     side (waypoint 39) or over-shooting past it (waypoints 32-34) until the dead end counts as
     proximal, and the agent parks there (docs/design.md)."""
 
+    near_value_slope: float = 0.0
+    """Not in the paper (0, the default, is Eq. 3). A state that is not within its nearest
+    waypoint's box but only ``e`` box-widths outside it (largest over features) scores
+    ``max(far_value, r(t) - near_value_slope * e)`` instead of the far value, so that the value
+    falls off with the distance from the demo rather than in one cliff."""
+
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma < 1.0:
             raise ValueError(f"gamma must be in (0, 1), got {self.gamma}")
         if self.max_episode_steps < 1:
             raise ValueError(f"max_episode_steps (l_max) must be >= 1, got {self.max_episode_steps}")
-        for name in ("initial_threshold", "threshold_growth", "threshold_step_multiplier"):
+        for name in ("initial_threshold", "threshold_growth", "threshold_step_multiplier", "near_value_slope"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value}")

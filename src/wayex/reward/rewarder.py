@@ -155,6 +155,11 @@ class WaypointRewarder:
         idx, _ = self.nearest(x)
         prox = self.is_proximal(x, idx)
         vals = np.where(prox, self.values[idx], self.far_value)
+        slope = self.config.near_value_slope
+        if slope > 0.0:
+            widths = self.thresholds[idx]
+            excess = np.max((np.abs(x * self.feature_scale - self.waypoints[idx]) - widths) / widths, axis=1)
+            vals = np.where(prox, vals, np.maximum(self.far_value, self.values[idx] - slope * excess))
         return [WaypointScore(int(i), bool(p), float(v)) for i, p, v in zip(idx, prox, vals)]
 
     def compute(self, features: np.ndarray) -> WaypointScore:

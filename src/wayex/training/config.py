@@ -62,6 +62,8 @@ class TrainConfig:
     """A miss grows thresholds only if the episode's last proximal waypoint is at most this many before the missed one (None: every miss, the paper's rule)."""
     max_threshold_growth: float | None = 1.0
     """Cap on threshold growth, as a multiple of the initial thresholds: 1 (default) turns growth off, none is the paper's unbounded rule (docs/design.md)."""
+    near_value_slope: float = 0.0
+    """Score a state just outside its nearest waypoint's box r(t) - slope * (box-widths outside) instead of the far value (0: Eq. 3 as written)."""
     expansion: bool = True
     """Knowledge expansion (Eq. 4): grow the start/goal noise sigma while the agent succeeds."""
     expansion_window: int = 25
