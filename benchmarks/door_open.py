@@ -78,26 +78,34 @@ def collect(root: Path, variants: list[str], seeds: list[int]) -> dict:
 
 
 def plot(results: dict, out_png: Path) -> None:
+    """Success at the demo's start/goal and the highest demo waypoint reached, per run."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     colors = {"wayex-bound": "tab:blue", "wayex-paper": "tab:orange", "sac-sparse": "tab:gray"}
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, (ax, progress) = plt.subplots(1, 2, figsize=(12, 4.2))
     seen = set()
     for run in results["runs"]:
         label = run["variant"] if run["variant"] not in seen else None
         seen.add(run["variant"])
-        ax.plot(run["timesteps"], run["success_demo"], color=colors.get(run["variant"]), alpha=0.85, label=label,
-                linestyle=["-", "--", ":"][run["seed"] % 3])
+        style = dict(color=colors.get(run["variant"]), alpha=0.85, linestyle=["-", "--", ":"][run["seed"] % 3])
+        ax.plot(run["timesteps"], run["success_demo"], label=label, **style)
+        if run["variant"] != "sac-sparse":
+            progress.plot(run["timesteps"], run["best_waypoint"], label=f"{run['variant']} seed {run['seed']}", **style)
     ax.axhline(0.8, color="k", linewidth=0.6, linestyle=":")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("success rate at the demo's start/goal")
-    ax.set_title("Meta-World door-open, one demonstration (line style = seed)")
+    ax.set_title("door-open, one demonstration (line style = seed)")
     ax.set_ylim(-0.03, 1.03)
     ax.grid(alpha=0.3)
     ax.legend()
+    progress.set_xlabel("environment steps")
+    progress.set_ylabel("highest demo waypoint reached (proximal)")
+    progress.set_title("progress along the demonstration (76-80 waypoints)")
+    progress.grid(alpha=0.3)
+    progress.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out_png, dpi=110)
     plt.close(fig)
