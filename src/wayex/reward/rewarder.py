@@ -124,18 +124,23 @@ class WaypointRewarder:
         self.miss_counts[:] = 0
         self.growth_counts[:] = 0
 
+    def _scaled(self, features: np.ndarray) -> np.ndarray:
+        return np.atleast_2d(np.asarray(features, dtype=np.float64)) * self.feature_scale
+
+    def _nearest_scaled(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        sq = np.einsum("ij,ij->i", x, x)[:, None] - 2.0 * (x @ self.waypoints.T) + self._sq_norms[None, :]
+        idx = np.argmin(sq, axis=1)
+        return idx, np.maximum(sq[np.arange(len(x)), idx], 0.0)
+
     def nearest(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Nearest waypoint of each state, without touching the rewarder's state.
 
         Uses ``|x|^2 - 2 x.w + |w|^2`` (one matmul) rather than a (N, T, K) broadcast.
 
         :param features: shape (K,) or (N, K), unscaled.
-        :return: (indices, squared distances), each of shape (N,).
+        :return: (indices, squared distances in scaled units), each of shape (N,).
         """
-        x = np.atleast_2d(np.asarray(features, dtype=np.float64)) * self.feature_scale
-        sq = np.einsum("ij,ij->i", x, x)[:, None] - 2.0 * (x @ self.waypoints.T) + self._sq_norms[None, :]
-        idx = np.argmin(sq, axis=1)
-        return idx, np.maximum(sq[np.arange(len(x)), idx], 0.0)
+        return self._nearest_scaled(self._scaled(features))
 
     def is_proximal(self, features: np.ndarray, indices: np.ndarray) -> np.ndarray:
         """hasProxWP of Eq. 2: every feature within the waypoint's own threshold.
@@ -143,22 +148,22 @@ class WaypointRewarder:
         :param features: shape (N, K), unscaled.
         :param indices: the waypoint to compare each state with, shape (N,).
         """
-        x = np.atleast_2d(np.asarray(features, dtype=np.float64)) * self.feature_scale
-        return np.all(np.abs(x - self.waypoints[indices]) <= self.thresholds[indices], axis=1)
+        return np.all(np.abs(self._scaled(features) - self.waypoints[indices]) <= self.thresholds[indices], axis=1)
 
     def score(self, features: np.ndarray) -> list[WaypointScore]:
         """Eq. 3 for each state, without updating thresholds or counters.
 
         :param features: shape (K,) or (N, K), unscaled.
         """
-        x = np.atleast_2d(np.asarray(features, dtype=np.float64))
-        idx, _ = self.nearest(x)
-        prox = self.is_proximal(x, idx)
+        x = self._scaled(features)
+        idx, _ = self._nearest_scaled(x)
+        offsets = np.abs(x - self.waypoints[idx])
+        widths = self.thresholds[idx]
+        prox = np.all(offsets <= widths, axis=1)
         vals = np.where(prox, self.values[idx], self.far_value)
         slope = self.config.near_value_slope
         if slope > 0.0:
-            widths = self.thresholds[idx]
-            excess = np.max((np.abs(x * self.feature_scale - self.waypoints[idx]) - widths) / widths, axis=1)
+            excess = np.max((offsets - widths) / widths, axis=1)
             vals = np.where(prox, vals, np.maximum(self.far_value, self.values[idx] - slope * excess))
         return [WaypointScore(int(i), bool(p), float(v)) for i, p, v in zip(idx, prox, vals)]
 
