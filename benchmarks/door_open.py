@@ -103,7 +103,7 @@ def plot(results: dict, out_png: Path) -> None:
     ax.legend()
     progress.set_xlabel("environment steps")
     progress.set_ylabel("highest demo waypoint reached (proximal)")
-    progress.set_title("progress along the demonstration (76-80 waypoints)")
+    progress.set_title("progress along the demonstration (77-101 waypoints)")
     progress.grid(alpha=0.3)
     progress.legend(fontsize=8)
     fig.tight_layout()
