@@ -11,7 +11,7 @@ from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
 from wayex.algorithms.buffers import WaypointReplayBuffer, WaypointReplayBufferSamples
-from wayex.algorithms.targets import TargetMode, wayex_target
+from wayex.algorithms.targets import TargetMode, waypoint_floor, wayex_target
 
 
 class WayExSAC(SAC):
@@ -101,8 +101,15 @@ class WayExSAC(SAC):
                     waypoint_proximal=replay_data.waypoint_proximal,
                     far_bootstrap=self.far_bootstrap,
                 )
-                bellman = replay_data.rewards + (1 - replay_data.dones) * discounts * next_values
-                floor_active.append((target_q_values > bellman).float().mean().item())
+                floor = waypoint_floor(
+                    self.target_mode,
+                    rewards=replay_data.rewards,
+                    dones=replay_data.dones,
+                    discounts=discounts,
+                    waypoint_values=replay_data.waypoint_values,
+                    waypoint_values_prev=replay_data.waypoint_values_prev,
+                )
+                floor_active.append((target_q_values <= floor).float().mean().item())
                 floor_means.append(replay_data.waypoint_values.mean().item())
 
             current_q_values = self.critic(replay_data.observations, replay_data.actions)
