@@ -15,6 +15,7 @@ def batch():
         next_values=th.tensor([[-50.0], [-2.0], [-30.0], [-10.0]]),
         waypoint_values=th.tensor([[-10.0], [-20.0], [0.0], [-77.0]]),
         waypoint_values_prev=th.tensor([[-11.0], [-21.0], [-1.0], [-77.0]]),
+        waypoint_proximal=th.tensor([[1.0], [1.0], [1.0], [0.0]]),
     )
 
 
@@ -34,10 +35,10 @@ def test_paper_is_alg1_literally():
 def test_warm_up_uses_the_floor_alone():
     for mode in TargetMode:
         data = batch()
-        floor = waypoint_floor(mode, **{k: v for k, v in data.items() if k != "next_values"})
+        floor = waypoint_floor(mode, **{k: v for k, v in data.items() if k not in ("next_values", "waypoint_proximal")})
         th.testing.assert_close(wayex_target(mode, warming_up=True, **data), floor)
     th.testing.assert_close(
-        waypoint_floor(TargetMode.BOUND, **{k: v for k, v in batch().items() if k != "next_values"}),
+        waypoint_floor(TargetMode.BOUND, **{k: v for k, v in batch().items() if k not in ("next_values", "waypoint_proximal")}),
         th.tensor([[-10.0], [-19.0], [0.0], [-70.3]]),
     )
 
@@ -52,9 +53,48 @@ def test_modes_given_as_strings_act_like_the_enum():
 
 def test_without_far_bootstrap_far_transitions_learn_the_floor_alone():
     data = batch()
-    proximal = th.tensor([[1.0], [0.0], [0.0], [0.0]])
-    y = wayex_target(TargetMode.BOUND, warming_up=False, waypoint_proximal=proximal, far_bootstrap=False, **data)
+    data["waypoint_proximal"] = th.tensor([[1.0], [0.0], [0.0], [0.0]])
+    y = wayex_target(TargetMode.BOUND, warming_up=False, far_bootstrap=False, **data)
     # row 0 proximal: as before; rows 1 and 3 far: floor only; row 2 terminal: 0 whatever the proximity
     th.testing.assert_close(y, th.tensor([[-10.0], [-19.0], [0.0], [-70.3]]))
+    del data["waypoint_proximal"]
     with pytest.raises(ValueError, match="waypoint_proximal"):
         wayex_target(TargetMode.BOUND, warming_up=False, far_bootstrap=False, **data)
+
+
+def test_reward_reading_earns_the_waypoint_value_every_step():
+    # y = (1 - gamma) R + gamma (1 - d) V'(s'), R = W(s'); far rows: R = max(W, gamma V') with far bootstrap
+    # row 0: .1 * -10 + .9 * -50; row 1: .1 * -20 + .9 * -2; row 2: success -> 0; row 3: R = max(-77, -9)
+    y = wayex_target(TargetMode.REWARD, warming_up=False, **batch())
+    th.testing.assert_close(y, th.tensor([[-46.0], [-3.8], [0.0], [-9.9]]))
+    y = wayex_target(TargetMode.REWARD, warming_up=False, far_bootstrap=False, **batch())
+    th.testing.assert_close(y[3], th.tensor([-16.7]))
+    th.testing.assert_close(y[:3], th.tensor([[-46.0], [-3.8], [0.0]]))
+
+
+def test_reward_reading_warms_up_on_the_value_of_earning_the_waypoint_value_for_ever():
+    data = {k: v for k, v in batch().items() if k not in ("next_values", "waypoint_proximal")}
+    th.testing.assert_close(
+        waypoint_floor(TargetMode.REWARD, **data), th.tensor([[-10.0], [-20.0], [0.0], [-77.0]])
+    )
+
+
+def test_reward_reading_values_lingering_below_advancing():
+    # a state that stays at W = -30 for ever against one that moves on to W = -10 and then succeeds
+    gamma, lingering, advancing = 0.99, th.tensor([[-30.0]]), th.tensor([[0.0]])
+    common = dict(rewards=th.tensor([[-1.0]]), discounts=gamma, waypoint_proximal=th.tensor([[1.0]]))
+    stay = wayex_target(
+        TargetMode.REWARD, warming_up=False, dones=th.tensor([[0.0]]), next_values=lingering,
+        waypoint_values=lingering, waypoint_values_prev=lingering, **common,
+    )
+    move = wayex_target(
+        TargetMode.REWARD, warming_up=False, dones=th.tensor([[0.0]]), next_values=advancing,
+        waypoint_values=th.tensor([[-10.0]]), waypoint_values_prev=lingering, **common,
+    )
+    assert move.item() > stay.item()
+    # the floors of the bound reading cannot tell lingering at waypoint t from following the demo from t
+    floor_stay = waypoint_floor(
+        TargetMode.BOUND, rewards=th.tensor([[-1.0]]), dones=th.tensor([[0.0]]), discounts=gamma,
+        waypoint_values=lingering, waypoint_values_prev=lingering,
+    )
+    th.testing.assert_close(floor_stay, th.tensor([[-1.0 + gamma * -30.0]]))

@@ -24,10 +24,20 @@ class TargetMode(str, Enum):
     value of the state the transition leaves. It has no -1 step cost, so where the floor is not
     active the critic only discounts and drifts upward (seen: -42 to -4), and the floor W(s) is the
     same for every action.
+
+    ``reward``: R of §III-C read as the *reward* ("the final reward R"): every transition earns
+    ``R = W(s')`` and the critic learns the ordinary Bellman target ``y = (1 - gamma) R +
+    gamma (1 - d) V'(s')``; a true termination (success) earns 0. The factor ``1 - gamma`` keeps Q,
+    the discounted average of future R, in the units of W, so that V' and W can be compared. Where
+    s' is proximal to no waypoint and ``far_bootstrap`` is on, R is the paper's
+    ``max(W(s'), gamma V'(s'))``. Unlike the two floors, this reading charges a policy for every
+    step it spends short of the goal: lingering at waypoint t costs W(t) per step, while a floor
+    values lingering at t as highly as following the demo from t.
     """
 
     BOUND = "bound"
     PAPER = "paper"
+    REWARD = "reward"
 
 
 def waypoint_floor(
@@ -48,8 +58,13 @@ def waypoint_floor(
     :param waypoint_values: W(s_{n+1}), shape (B, 1).
     :param waypoint_values_prev: W(s_n), shape (B, 1).
     """
-    if TargetMode(mode) is TargetMode.BOUND:
+    mode = TargetMode(mode)
+    if mode is TargetMode.BOUND:
         return rewards + (1.0 - dones) * discounts * waypoint_values
+    if mode is TargetMode.REWARD:
+        # the value of earning W(s') for ever (0 after a success): the warm-up's "r alone"
+        per_step = (1.0 - dones) * waypoint_values
+        return (1.0 - discounts) * per_step + (1.0 - dones) * discounts * per_step
     return waypoint_values_prev
 
 
@@ -94,7 +109,17 @@ def wayex_target(
     )
     if warming_up:
         return floor
-    if TargetMode(mode) is TargetMode.BOUND:
+    mode = TargetMode(mode)
+    if mode is TargetMode.REWARD:
+        return _reward_reading_target(
+            dones=dones,
+            discounts=discounts,
+            next_values=next_values,
+            waypoint_values=waypoint_values,
+            waypoint_proximal=waypoint_proximal,
+            far_bootstrap=far_bootstrap,
+        )
+    if mode is TargetMode.BOUND:
         target = th.maximum(floor, rewards + (1.0 - dones) * discounts * next_values)
     else:
         target = th.maximum(floor, (1.0 - dones) * discounts * next_values)
@@ -104,3 +129,22 @@ def wayex_target(
         raise ValueError("far_bootstrap=False needs waypoint_proximal")
     keep = th.maximum(waypoint_proximal, dones) > 0
     return th.where(keep, target, floor)
+
+
+def _reward_reading_target(
+    *,
+    dones: th.Tensor,
+    discounts: th.Tensor | float,
+    next_values: th.Tensor,
+    waypoint_values: th.Tensor,
+    waypoint_proximal: th.Tensor | None,
+    far_bootstrap: bool,
+) -> th.Tensor:
+    if waypoint_proximal is None:
+        raise ValueError("the reward reading needs waypoint_proximal")
+    reward = waypoint_values
+    if far_bootstrap:
+        far = waypoint_proximal <= 0
+        reward = th.where(far, th.maximum(waypoint_values, discounts * next_values), waypoint_values)
+    reward = (1.0 - dones) * reward
+    return (1.0 - discounts) * reward + (1.0 - dones) * discounts * next_values

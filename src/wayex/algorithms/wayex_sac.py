@@ -23,7 +23,7 @@ class WayExSAC(SAC):
 
     :param policy: as SAC.
     :param env: as SAC.
-    :param target_mode: ``bound`` (default) or ``paper``, see :class:`TargetMode`.
+    :param target_mode: ``bound`` (default), ``paper`` or ``reward``, see :class:`TargetMode`.
     :param waypoint_warmup_steps: gradient steps on the waypoint floor alone (Alg. 1: 1000).
     :param far_bootstrap: whether transitions into states near no waypoint bootstrap from the
         critic (the paper) or learn the far value alone (see :func:`wayex_target`).

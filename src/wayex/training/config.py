@@ -26,8 +26,8 @@ class TrainConfig:
     """Environment steps to train for."""
     seed: int = 0
     """Seed of the algorithm, the envs and the placements."""
-    target: Literal["bound", "paper"] = "bound"
-    """Reading of R = max(r, gamma critic(s')): bound (Bellman target lower-bounded by the waypoint floor) or paper (Alg. 1 literally); docs/design.md."""
+    target: Literal["bound", "paper", "reward"] = "bound"
+    """Reading of R = max(r, gamma critic(s')): bound (Bellman target lower-bounded by the waypoint floor), paper (Alg. 1 literally) or reward (R is the per-step reward); docs/design.md."""
     out: str | None = None
     """Run folder (default: runs/<run name>); never overwritten."""
     batch_size: int = 256
@@ -90,8 +90,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.method not in ("wayex", "sac-sparse"):
             raise ValueError(f"unknown method {self.method!r}; choose wayex or sac-sparse")
-        if self.target not in ("bound", "paper"):
-            raise ValueError(f"--target must be bound or paper, got {self.target!r}")
+        if self.target not in ("bound", "paper", "reward"):
+            raise ValueError(f"--target must be bound, paper or reward, got {self.target!r}")
         for name in ("steps", "batch_size", "buffer_size", "eval_freq", "eval_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
