@@ -84,6 +84,22 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_methods(args: argparse.Namespace) -> int:
+    from wayex.methods import get_method, table_one
+
+    rows = table_one()
+    columns = ["method", "label", "requires action space", "requires pre-training", "expert demos", "reward"]
+    widths = {c: max(len(c), *(len(row[c]) for row in rows)) for c in columns}
+    print("  ".join(c.ljust(widths[c]) for c in columns))
+    for row in rows:
+        print("  ".join(row[c].ljust(widths[c]) for c in columns))
+    print()
+    for row in rows:
+        print(f"{row['method']:11s} {get_method(row['method']).summary}")
+    print("\nwayex runs on --algo sac (default), td3, ddpg or tqc; the baselines on SAC (AWAC: its own actor loss).")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The whole command tree."""
     parser = argparse.ArgumentParser(prog="wayex", description="WayEx: learn a robot task from one state-only demonstration.")
@@ -121,6 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     tasks = sub.add_parser("tasks", help="list the tasks")
     tasks.set_defaults(func=_cmd_tasks)
+
+    methods = sub.add_parser("methods", help="list the methods and what each needs (the paper's Table I)")
+    methods.set_defaults(func=_cmd_methods)
     return parser
 
 

@@ -24,3 +24,7 @@ class TaskError(WayexError, KeyError):
 
 class RunFolderError(WayexError, FileExistsError):
     """A run folder that would be overwritten, or that is not a wayex run folder."""
+
+
+class ConfigError(WayexError, ValueError):
+    """An option, or a combination of options, that a run cannot use (an unknown method, ...)."""

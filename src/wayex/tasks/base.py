@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import abc
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -16,6 +17,27 @@ PlacementMode = Literal["demo", "uniform"]
 task's valid range (knowledge expansion, Eq. 4; exactly the demo's at sigma = 0).
 ``uniform``: the task's own full random start/goal distribution.
 """
+
+
+@dataclass(frozen=True, kw_only=True)
+class GoalLayout:
+    """Where a task's goal-conditioned view (for HER) finds its parts in the flat observation.
+
+    >>> import numpy as np
+    >>> layout = GoalLayout(observation=slice(0, 2), achieved_goal=slice(2, 4), desired_goal=slice(4, 6),
+    ...                     goal_reached=lambda a, d: np.linalg.norm(a - d, axis=-1) <= 0.1)
+    >>> bool(layout.goal_reached(np.zeros(2), np.full(2, 0.05)))
+    True
+    """
+
+    observation: slice
+    """The entries that are neither goal: the policy's ``observation`` key."""
+    achieved_goal: slice
+    """The entries the goal is compared with (the object's position)."""
+    desired_goal: slice
+    """The goal's entries."""
+    goal_reached: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    """(achieved (..., G), desired (..., G)) -> bool (...): the task's own success test, vectorised."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -35,6 +57,8 @@ class TaskSpec:
     placement_names: tuple[str, ...]
     """One name per entry of the start/goal placement vector."""
     description: str = ""
+    goal_layout: GoalLayout | None = None
+    """How to view the task as goal-conditioned (HER); None where it has no such view."""
     extra: dict[str, Any] = field(default_factory=dict)
     """Family-specific construction arguments (the Meta-World env name, ...)."""
 

@@ -8,12 +8,21 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from wayex.tasks.base import TaskEnv, TaskSpec
+from wayex.tasks.base import GoalLayout, TaskEnv, TaskSpec
 
 HAND = slice(0, 3)
 GRIPPER = 3
 FIRST_OBJECT = slice(4, 7)
 GOAL = slice(36, 39)
+
+
+DOOR_SUCCESS_X = 0.08
+"""door-open-v3 succeeds when the handle is within this many metres of the goal in x (``evaluate_state``)."""
+
+
+def door_goal_reached(achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:
+    """door-open-v3's success test on a handle position and a goal, vectorised over leading axes."""
+    return np.abs(np.asarray(achieved)[..., 0] - np.asarray(desired)[..., 0]) <= DOOR_SUCCESS_X
 
 
 def door_open_spec() -> TaskSpec:
@@ -37,6 +46,10 @@ def door_open_spec() -> TaskSpec:
         feature_scale=(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.02),
         placement_names=("door_x", "door_y", "door_z"),
         description="Meta-World v3 door-open-v3: open a door with a revolving joint",
+        # Meta-World's observation: hand, gripper, object pose(s) and the previous frame (0:36), goal (36:39)
+        goal_layout=GoalLayout(
+            observation=slice(0, 36), achieved_goal=FIRST_OBJECT, desired_goal=GOAL, goal_reached=door_goal_reached
+        ),
         extra={"env_name": "door-open-v3"},
     )
 

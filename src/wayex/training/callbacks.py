@@ -36,6 +36,7 @@ class EvaluationCallback(BaseCallback):
     :param seed: placement seed base.
     :param title: plot title.
     :param on_evaluation: called after each evaluation (saves the model and the rewarder state).
+    :param policy: what to evaluate in place of the model (a HER model wrapped to read flat observations).
     """
 
     def __init__(
@@ -51,8 +52,10 @@ class EvaluationCallback(BaseCallback):
         seed: int,
         title: str,
         on_evaluation: Any = None,
+        policy: Any = None,
     ) -> None:
         super().__init__()
+        self.eval_policy = policy
         self.eval_env = eval_env
         self.run_dir = run_dir
         self.eval_freq = eval_freq
@@ -89,9 +92,9 @@ class EvaluationCallback(BaseCallback):
         self._last_eval_step = self.num_timesteps
         sigma = self.schedule.sigma if self.schedule is not None else 0.0
         common = dict(episodes=self.episodes, demo_placement=self.demo_placement, deterministic=self.deterministic)
-        at_demo = evaluate(self.model, self.eval_env, placement="demo", sigma=0.0, seed=self.seed, **common)
+        at_demo = evaluate(self.eval_policy or self.model, self.eval_env, placement="demo", sigma=0.0, seed=self.seed, **common)
         at_sigma = (
-            evaluate(self.model, self.eval_env, placement="demo", sigma=sigma, seed=self.seed + 100_000, **common)
+            evaluate(self.eval_policy or self.model, self.eval_env, placement="demo", sigma=sigma, seed=self.seed + 100_000, **common)
             if sigma > 0
             else at_demo  # the same placement: no need to play it twice
         )

@@ -5,7 +5,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any, Literal
 
-Method = Literal["wayex", "sac-sparse"]
+Method = Literal["wayex", "sac-sparse", "sac-dense", "her", "sac-rb", "sac-mcac", "awac", "awac-mcac"]
+Algo = Literal["sac", "td3", "ddpg", "tqc"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -15,11 +16,15 @@ class TrainConfig:
     task: str = "door-open"
     """Task id (see `wayex tasks`)."""
     method: Method = "wayex"
-    """wayex (ours, one state-only demo) or sac-sparse (SAC on the sparse reward alone, the control)."""
+    """wayex (ours, one state-only demo) or a baseline of the paper (see `wayex methods`)."""
+    algo: Algo = "sac"
+    """Off-policy algorithm that carries WayEx (sac, td3, ddpg, tqc); the baselines are defined on SAC or AWAC."""
+    demos: int = 1
+    """Expert demonstrations the method learns from (the paper: 1 or 100 for sac-rb, sac-mcac, awac, awac-mcac; WayEx: 1)."""
     demo: str | None = None
     """Demonstration file (.npz); None records one with the task's scripted expert."""
     demo_index: int = 0
-    """Which demonstration of the file to use (WayEx uses one)."""
+    """Which demonstration gives the start/goal (and WayEx's waypoints)."""
     demo_seed: int | None = None
     """Placement seed of the demo recorded when --demo is not given (default: the run's seed)."""
     steps: int = 100_000
@@ -46,6 +51,12 @@ class TrainConfig:
     """Hidden layer sizes of actor and critics."""
     ent_coef: str = "auto"
     """SAC entropy coefficient: auto (tuned) or a number."""
+    pretrain_steps: int = 25_000
+    """Offline gradient steps on the demos before going online (AWAC; the paper: 25,000)."""
+    awac_lambda: float = 1.0
+    """AWAC's temperature: actor weights exp(advantage / lambda)."""
+    her_goals: int = 4
+    """HER: relabelled goals per real transition (strategy: future)."""
     far_bootstrap: bool = True
     """Let transitions into states near no waypoint bootstrap from the critic (the paper); --no-far-bootstrap gives them the far value alone."""
     waypoint_warmup_steps: int = 1000
@@ -88,8 +99,15 @@ class TrainConfig:
     """Free-form labels kept in config.yaml (benchmarks use it)."""
 
     def __post_init__(self) -> None:
-        if self.method not in ("wayex", "sac-sparse"):
-            raise ValueError(f"unknown method {self.method!r}; choose wayex or sac-sparse")
+        from wayex.methods import check_algo, get_method
+
+        method = get_method(self.method)
+        check_algo(method, self.algo)
+        method.check_demos(self.demos)
+        if self.demo_index >= self.demos and method.learns_from_demo_transitions:
+            raise ValueError(f"--demo-index {self.demo_index} is out of range for --demos {self.demos}")
+        if self.pretrain_steps < 0 or self.her_goals < 1 or not self.awac_lambda > 0:
+            raise ValueError("--pretrain-steps must be >= 0, --her-goals >= 1 and --awac-lambda > 0")
         if self.target not in ("bound", "paper", "reward"):
             raise ValueError(f"--target must be bound, paper or reward, got {self.target!r}")
         for name in ("steps", "batch_size", "buffer_size", "eval_freq", "eval_episodes"):
@@ -105,9 +123,24 @@ class TrainConfig:
 
     @property
     def run_name(self) -> str:
-        """Deterministic name: ``<task>__<method>[-<target>]__s<seed>``."""
-        method = f"wayex-{self.target}" if self.method == "wayex" else self.method
-        return f"{self.task.replace('/', '_')}__{method}__s{self.seed}"
+        """Deterministic name: ``<task>__<method tag>__s<seed>``.
+
+        The tag is ``wayex-<target>[-<algo>]`` for WayEx (the algorithm only when not SAC),
+        ``<method>-d<demos>`` for the methods that learn from demo transitions, the method otherwise.
+
+        >>> TrainConfig(method="awac", demos=100, seed=2).run_name
+        'door-open__awac-d100__s2'
+        """
+        from wayex.methods import get_method
+
+        method = get_method(self.method)
+        if method.uses_waypoints:
+            tag = f"wayex-{self.target}" + ("" if self.algo == "sac" else f"-{self.algo}")
+        elif method.learns_from_demo_transitions:
+            tag = f"{self.method}-d{self.demos}"
+        else:
+            tag = self.method
+        return f"{self.task.replace('/', '_')}__{tag}__s{self.seed}"
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for YAML."""

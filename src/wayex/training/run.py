@@ -9,22 +9,20 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from wayex.algorithms import WayExSAC
 from wayex.curriculum import ExpansionConfig, KnowledgeExpansionCallback, SigmaSchedule
 from wayex.demo import Demonstration, load_demos, save_demos
 from wayex.errors import DemoError, RunFolderError
 from wayex.experts import record_demos
 from wayex.io import write_bytes_atomic, write_json_atomic, write_yaml_atomic
+from wayex.methods import FlatObservationPolicy, build_model, check_task, get_method, model_class, wrap_env
 from wayex.reward import WaypointRewardConfig, WaypointRewarder
 from wayex.tasks import get_task
 from wayex.training.callbacks import EvaluationCallback, ProgressCallback, WaypointLoggingCallback
 from wayex.training.config import TrainConfig
-from wayex.wrappers import WaypointRewardWrapper
 
 CONFIG_FILE = "config.yaml"
 MODEL_FILE = "model.zip"
@@ -54,19 +52,32 @@ def check_run_dir(config: TrainConfig) -> Path:
     return run_dir
 
 
-def resolve_demo(config: TrainConfig) -> Demonstration:
-    """The demonstration a run uses: loaded from ``config.demo`` or recorded now."""
+def resolve_demos(config: TrainConfig) -> tuple[Demonstration, list[Demonstration]]:
+    """The demonstrations a run uses, loaded from ``config.demo`` or recorded now.
+
+    :return: the one that gives the start/goal (and WayEx's waypoints), and the ``config.demos``
+        that the methods learning from demo transitions read.
+    """
     spec = get_task(config.task).spec
+    wanted = config.demos if get_method(config.method).learns_from_demo_transitions else 1
     if config.demo is None:
         seed = config.seed if config.demo_seed is None else config.demo_seed
-        return record_demos(config.task, episodes=1, seed=seed)[0]
-    demos = load_demos(config.demo, task_id=config.task, feature_names=spec.feature_names)
-    if config.demo_index >= len(demos):
-        raise DemoError(f"{config.demo!r} holds {len(demos)} demonstrations; --demo-index {config.demo_index} is out of range")
+        demos = record_demos(config.task, episodes=max(wanted, config.demo_index + 1), seed=seed)
+    else:
+        demos = load_demos(config.demo, task_id=config.task, feature_names=spec.feature_names)
+        if config.demo_index >= len(demos):
+            raise DemoError(f"{config.demo!r} holds {len(demos)} demonstrations; --demo-index {config.demo_index} is out of range")
+        if len(demos) < wanted:
+            raise DemoError(f"{config.demo!r} holds {len(demos)} demonstrations; --demos {wanted} asks for more")
     demo = demos[config.demo_index]
     if demo.placement is None:
-        raise DemoError(f"{config.demo!r}: demonstration {config.demo_index} has no start/goal placement, which training needs")
-    return demo
+        raise DemoError(f"{config.demo or 'the recorded demo'}: demonstration {config.demo_index} has no start/goal placement, which training needs")
+    return demo, demos[:wanted]
+
+
+def resolve_demo(config: TrainConfig) -> Demonstration:
+    """The demonstration that gives a run its start/goal (and WayEx its waypoints)."""
+    return resolve_demos(config)[0]
 
 
 def build_rewarder(config: TrainConfig, demo: Demonstration) -> WaypointRewarder:
@@ -93,25 +104,6 @@ def _save_state(run_dir: Path, rewarder: WaypointRewarder | None, schedule: Sigm
         write_json_atomic(run_dir / CURRICULUM_FILE, schedule.state_dict())
 
 
-def _algorithm_kwargs(config: TrainConfig) -> dict[str, Any]:
-    ent_coef: Any = config.ent_coef
-    if ent_coef != "auto" and not ent_coef.startswith("auto"):
-        ent_coef = float(ent_coef)
-    return dict(
-        learning_rate=config.learning_rate,
-        buffer_size=min(config.buffer_size, config.steps),
-        learning_starts=config.learning_starts,
-        batch_size=config.batch_size,
-        tau=config.tau,
-        gamma=config.gamma,
-        ent_coef=ent_coef,
-        policy_kwargs={"net_arch": list(config.net_arch)},
-        seed=config.seed,
-        device=config.device,
-        verbose=0,
-    )
-
-
 def train(config: TrainConfig) -> RunResult:
     """Train one run and write its folder.
 
@@ -123,14 +115,17 @@ def train(config: TrainConfig) -> RunResult:
     """
     entry = get_task(config.task)
     spec = entry.spec
+    method = get_method(config.method)
     run_dir = check_run_dir(config)
-    demo = resolve_demo(config)
+    demo, demos = resolve_demos(config)
     demo.check_task(config.task, spec.feature_names)
+    check_task(method, spec, config)
     run_dir.mkdir(parents=True, exist_ok=True)
     if config.torch_threads is not None:
         th.set_num_threads(config.torch_threads)
     write_yaml_atomic(run_dir / CONFIG_FILE, config.to_dict())
-    save_demos(run_dir / DEMO_FILE, [demo])
+    # the demo that gives the start/goal comes first: load_run reads demonstration 0
+    save_demos(run_dir / DEMO_FILE, [demo] + [d for i, d in enumerate(demos) if d is not demo])
 
     train_env = entry.make_env(seed=config.seed)
     train_env.set_placement("demo", demo.placement)
@@ -142,32 +137,18 @@ def train(config: TrainConfig) -> RunResult:
             sigma_step=config.expansion_sigma_step,
         )
     ) if config.expansion else None
-    wrapped: Any = train_env
-    if config.method == "wayex":
+    if method.uses_waypoints:
         rewarder = build_rewarder(config, demo)
-        wrapped = WaypointRewardWrapper(train_env, rewarder)
+    wrapped = wrap_env(method, train_env, spec, rewarder)
     vec_env = DummyVecEnv([lambda: Monitor(wrapped)])
     vec_env.seed(config.seed)
-
-    kwargs = _algorithm_kwargs(config)
-    tb_log = str(run_dir / "tb")
-    if config.method == "wayex":
-        model: Any = WayExSAC(
-            "MlpPolicy",
-            vec_env,
-            target_mode=config.target,
-            waypoint_warmup_steps=config.waypoint_warmup_steps,
-            far_bootstrap=config.far_bootstrap,
-            tensorboard_log=tb_log,
-            **kwargs,
-        )
-    else:
-        model = SAC("MlpPolicy", vec_env, tensorboard_log=tb_log, **kwargs)
+    model: Any = build_model(method, config, vec_env, demos, tensorboard_log=str(run_dir / "tb"))
 
     eval_env = entry.make_env(seed=config.seed + 1)
     callbacks: list[Any] = [
         EvaluationCallback(
             eval_env=eval_env,
+            policy=FlatObservationPolicy(model, spec.goal_layout) if method.goal_conditioned else None,
             run_dir=run_dir,
             eval_freq=config.eval_freq,
             episodes=config.eval_episodes,
@@ -229,6 +210,9 @@ def _save_model(model: Any, path: Path) -> None:
 def load_run(run_dir: str | Path) -> tuple[TrainConfig, Any, Demonstration]:
     """Config, trained model and demonstration of a finished run folder.
 
+    The model acts on the task env's observations (a HER model comes wrapped in
+    :class:`~wayex.methods.FlatObservationPolicy`).
+
     :raises RunFolderError: if the folder is not a finished wayex run.
     """
     import yaml
@@ -238,8 +222,15 @@ def load_run(run_dir: str | Path) -> tuple[TrainConfig, Any, Demonstration]:
         if not (folder / name).is_file():
             raise RunFolderError(f"{str(folder)!r} is not a finished wayex run folder: {name} is missing")
     config = TrainConfig.from_dict(yaml.safe_load((folder / CONFIG_FILE).read_text()))
-    cls = WayExSAC if config.method == "wayex" else SAC
-    model = cls.load(folder / MODEL_FILE, device="cpu")
+    method = get_method(config.method)
+    cls = model_class(method, config.algo)
+    if method.goal_conditioned:
+        # SB3 rebuilds a HerReplayBuffer at load, which needs the env's compute_reward
+        entry = get_task(config.task)
+        env = DummyVecEnv([lambda: wrap_env(method, entry.make_env(seed=config.seed), entry.spec)])
+        model: Any = FlatObservationPolicy(cls.load(folder / MODEL_FILE, env=env, device="cpu"), entry.spec.goal_layout)
+    else:
+        model = cls.load(folder / MODEL_FILE, device="cpu")
     demo = load_demos(folder / DEMO_FILE, task_id=config.task)[0]
     return config, model, demo
 
