@@ -1,7 +1,34 @@
-"""RL algorithms: the WayEx target written once and the algorithms that carry it."""
+"""RL algorithms: the WayEx target written once and the algorithms that carry it, and the
+baselines that need more than SB3 gives (MCAC's target and buffer, AWAC)."""
 
+from wayex.algorithms.awac import AWAC, awac_weights
 from wayex.algorithms.buffers import WaypointReplayBuffer, WaypointReplayBufferSamples
+from wayex.algorithms.demo_transitions import add_demonstrations
+from wayex.algorithms.mcac import MCACSAC, MCReturnReplayBuffer, MCReturnReplayBufferSamples, mcac_target
 from wayex.algorithms.targets import TargetMode, waypoint_floor, wayex_target
+from wayex.algorithms.wayex_base import WayExMixin, WayExTrainStats
+from wayex.algorithms.wayex_ddpg import WayExDDPG
 from wayex.algorithms.wayex_sac import WayExSAC
+from wayex.algorithms.wayex_td3 import WayExTD3
+from wayex.algorithms.wayex_tqc import WayExTQC
 
-__all__ = ["TargetMode", "WayExSAC", "WaypointReplayBuffer", "WaypointReplayBufferSamples", "waypoint_floor", "wayex_target"]
+__all__ = [
+    "AWAC",
+    "MCACSAC",
+    "MCReturnReplayBuffer",
+    "MCReturnReplayBufferSamples",
+    "TargetMode",
+    "WayExDDPG",
+    "WayExMixin",
+    "WayExSAC",
+    "WayExTD3",
+    "WayExTQC",
+    "WayExTrainStats",
+    "WaypointReplayBuffer",
+    "WaypointReplayBufferSamples",
+    "add_demonstrations",
+    "awac_weights",
+    "mcac_target",
+    "waypoint_floor",
+    "wayex_target",
+]

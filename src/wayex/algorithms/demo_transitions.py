@@ -43,6 +43,9 @@ def add_demonstrations(buffer: ReplayBuffer, demos: Sequence[Demonstration], *, 
                 f"{where} has observations {observations.shape[1:]} and actions {actions.shape[1:]}, "
                 f"the task env has {tuple(obs_shape)} and ({action_dim},): was it recorded on another task?"
             )
+        # SB3 stores actions rescaled to [-1, 1]; scripted experts may also exceed the bounds the env clips to
+        low, high = buffer.action_space.low, buffer.action_space.high
+        actions = 2.0 * (np.clip(actions, low, high) - low) / (high - low) - 1.0
         steps = len(actions)
         for t in range(steps):
             last = t == steps - 1

@@ -1,7 +1,7 @@
 """The WayEx critic target R = max(r, gamma * critic(s')) of Alg. 1 / §III-D, written once.
 
-Every algorithm that carries WayEx (SAC now; TD3, DDPG and TQC share it) computes its own next-state
-value V'(s') (with its own entropy term, clipping or quantiles) and passes it here.
+SAC, TD3, DDPG and TQC carry it: each computes its own next-state value V'(s') (with its own
+entropy term, clipping or quantiles) and passes it here.
 """
 
 from __future__ import annotations
@@ -88,7 +88,9 @@ def wayex_target(
     :param dones: 1 for true terminations, shape (B, 1).
     :param discounts: gamma (or per-sample discounts).
     :param next_values: the algorithm's V'(s') from its target networks (SAC: min of the target
-        critics minus the entropy term), shape (B, 1).
+        critics minus the entropy term), shape (B, 1), or (B, N) for a distributional critic (one
+        column per target quantile, TQC); the result then has shape (B, N), except during the
+        warm-up, when it is the (B, 1) floor.
     :param waypoint_values: W(s_{n+1}), shape (B, 1).
     :param waypoint_values_prev: W(s_n), shape (B, 1).
     :param warming_up: during the first updates (Alg. 1: 1000 steps) the critic learns from the

@@ -2,24 +2,22 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import torch as th
 from stable_baselines3 import SAC
 from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
-from wayex.algorithms.buffers import WaypointReplayBuffer, WaypointReplayBufferSamples
-from wayex.algorithms.targets import TargetMode, waypoint_floor, wayex_target
+from wayex.algorithms.wayex_base import WayExMixin, WayExTrainStats
 
 
-class WayExSAC(SAC):
+class WayExSAC(WayExMixin, SAC):
     """SAC whose critic learns from the WayEx target (:func:`~wayex.algorithms.targets.wayex_target`).
 
     The env must be wrapped in :class:`~wayex.wrappers.WaypointRewardWrapper`; the replay buffer is
     :class:`~wayex.algorithms.buffers.WaypointReplayBuffer`. Everything else is SB3's SAC, and the
-    model saves and loads as one (``WayExSAC.load("model.zip")``).
+    model saves and loads as one (``WayExSAC.load("model.zip")``). V'(s') is SAC's soft value: the
+    minimum of the target critics at a fresh action minus the entropy term.
 
     :param policy: as SAC.
     :param env: as SAC.
@@ -30,27 +28,16 @@ class WayExSAC(SAC):
     :param kwargs: every other SAC argument.
     """
 
-    def __init__(
-        self,
-        policy: Any,
-        env: Any,
-        *,
-        target_mode: TargetMode | str = TargetMode.BOUND,
-        waypoint_warmup_steps: int = 1000,
-        far_bootstrap: bool = True,
-        **kwargs: Any,
-    ) -> None:
-        if kwargs.get("replay_buffer_class") not in (None, WaypointReplayBuffer):
-            rb = kwargs["replay_buffer_class"]
-            if not (isinstance(rb, type) and issubclass(rb, WaypointReplayBuffer)):
-                raise ValueError("WayExSAC needs a WaypointReplayBuffer (or a subclass) as replay_buffer_class")
-        kwargs.setdefault("replay_buffer_class", WaypointReplayBuffer)
-        if waypoint_warmup_steps < 0:
-            raise ValueError(f"waypoint_warmup_steps must be >= 0, got {waypoint_warmup_steps}")
-        self.target_mode = TargetMode(target_mode)
-        self.waypoint_warmup_steps = waypoint_warmup_steps
-        self.far_bootstrap = far_bootstrap
-        super().__init__(policy, env, **kwargs)
+    def _next_values(self, next_observations: th.Tensor, ent_coef: th.Tensor) -> th.Tensor:
+        """SAC's V'(s'): min over the target critics at a sampled next action, minus the entropy term.
+
+        :param next_observations: s', shape (B, obs_dim).
+        :param ent_coef: the entropy coefficient of this update.
+        """
+        next_actions, next_log_prob = self.actor.action_log_prob(next_observations)
+        next_q_values = th.cat(self.critic_target(next_observations, next_actions), dim=1)
+        next_q_values, _ = th.min(next_q_values, dim=1, keepdim=True)
+        return next_q_values - ent_coef * next_log_prob.reshape(-1, 1)
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         self.policy.set_training_mode(True)
@@ -60,10 +47,9 @@ class WayExSAC(SAC):
         self._update_learning_rate(optimizers)
 
         ent_coef_losses, ent_coefs, actor_losses, critic_losses = [], [], [], []
-        floor_active, floor_means, q_means = [], [], []
+        stats = WayExTrainStats()
         for gradient_step in range(gradient_steps):
-            replay_data: WaypointReplayBufferSamples = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[assignment,union-attr]
-            discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
+            replay_data = self._sample_waypoint_batch(batch_size)
             if self.use_sde:
                 self.actor.reset_noise()
 
@@ -85,35 +71,13 @@ class WayExSAC(SAC):
                 self.ent_coef_optimizer.step()
 
             with th.no_grad():
-                next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
-                next_q_values = th.cat(self.critic_target(replay_data.next_observations, next_actions), dim=1)
-                next_q_values, _ = th.min(next_q_values, dim=1, keepdim=True)
-                next_values = next_q_values - ent_coef * next_log_prob.reshape(-1, 1)
-                target_q_values = wayex_target(
-                    self.target_mode,
-                    rewards=replay_data.rewards,
-                    dones=replay_data.dones,
-                    discounts=discounts,
-                    next_values=next_values,
-                    waypoint_values=replay_data.waypoint_values,
-                    waypoint_values_prev=replay_data.waypoint_values_prev,
-                    warming_up=self._n_updates + gradient_step < self.waypoint_warmup_steps,
-                    waypoint_proximal=replay_data.waypoint_proximal,
-                    far_bootstrap=self.far_bootstrap,
+                next_values = self._next_values(replay_data.next_observations, ent_coef)
+                target_q_values = self._wayex_critic_target(
+                    replay_data, next_values, update=self._n_updates + gradient_step, stats=stats
                 )
-                floor = waypoint_floor(
-                    self.target_mode,
-                    rewards=replay_data.rewards,
-                    dones=replay_data.dones,
-                    discounts=discounts,
-                    waypoint_values=replay_data.waypoint_values,
-                    waypoint_values_prev=replay_data.waypoint_values_prev,
-                )
-                floor_active.append((target_q_values <= floor).float().mean().item())
-                floor_means.append(replay_data.waypoint_values.mean().item())
 
             current_q_values = self.critic(replay_data.observations, replay_data.actions)
-            q_means.append(current_q_values[0].mean().item())
+            stats.q_means.append(current_q_values[0].mean().item())
             critic_loss = 0.5 * sum(F.mse_loss(current_q, target_q_values) for current_q in current_q_values)
             assert isinstance(critic_loss, th.Tensor)
             critic_losses.append(critic_loss.item())
@@ -138,8 +102,6 @@ class WayExSAC(SAC):
         self.logger.record("train/ent_coef", np.mean(ent_coefs))
         self.logger.record("train/actor_loss", np.mean(actor_losses))
         self.logger.record("train/critic_loss", np.mean(critic_losses))
-        self.logger.record("train/q_mean", np.mean(q_means))
-        self.logger.record("wayex/floor_active_fraction", np.mean(floor_active))
-        self.logger.record("wayex/batch_waypoint_value", np.mean(floor_means))
+        stats.record(self.logger)
         if ent_coef_losses:
             self.logger.record("train/ent_coef_loss", np.mean(ent_coef_losses))

@@ -43,8 +43,8 @@ class TrainConfig:
     """Discount, shared by the algorithm and Eq. 3."""
     buffer_size: int = 1_000_000
     """Replay buffer capacity (transitions)."""
-    learning_starts: int = 1000
-    """Random-action steps before the first update."""
+    learning_starts: int | None = None
+    """Random-action steps before the first update (none: 1000, and 0 for the methods pre-trained on the demos, which act with their pre-trained policy from the first step)."""
     tau: float = 0.02
     """Polyak coefficient of the target critics (SB3: 0.005). 0.02 lets over-estimated values off the demo fall back 4x sooner (docs/design.md)."""
     net_arch: tuple[int, ...] = (256, 256)
@@ -113,6 +113,8 @@ class TrainConfig:
         for name in ("steps", "batch_size", "buffer_size", "eval_freq", "eval_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.learning_starts is None:
+            object.__setattr__(self, "learning_starts", 0 if method.pretraining else 1000)
         if self.learning_starts < 0 or self.waypoint_warmup_steps < 0 or self.demo_index < 0:
             raise ValueError("learning_starts, waypoint_warmup_steps and demo_index must be >= 0")
         if not 0.0 < self.gamma < 1.0:

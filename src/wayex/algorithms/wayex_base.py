@@ -1,0 +1,152 @@
+"""What every WayEx algorithm shares: its options, its replay buffer and its critic target.
+
+Each algorithm (SAC, TD3, DDPG, TQC) computes its own next-state value V'(s') in its ``train()``
+and hands it to :meth:`WayExMixin._wayex_critic_target`, which applies
+:func:`~wayex.algorithms.targets.wayex_target` and keeps what is logged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.vec_env import VecNormalize
+
+from wayex.algorithms.buffers import WaypointReplayBuffer, WaypointReplayBufferSamples
+from wayex.algorithms.targets import TargetMode, waypoint_floor, wayex_target
+
+
+@dataclass
+class WayExTrainStats:
+    """What one call of ``train()`` logs on top of the algorithm's own losses, one entry per update.
+
+    :param floor_active: share of the batch's targets held up by the waypoint floor.
+    :param waypoint_values: mean W(s') of the batch.
+    :param q_means: mean of the first critic's estimate for the batch's own actions.
+    """
+
+    floor_active: list[float] = field(default_factory=list)
+    waypoint_values: list[float] = field(default_factory=list)
+    q_means: list[float] = field(default_factory=list)
+
+    def record(self, logger: Logger) -> None:
+        """Write the means over the updates of this ``train()`` call to ``logger``.
+
+        :param logger: the algorithm's logger.
+        """
+        if not self.floor_active:
+            return
+        logger.record("train/q_mean", np.mean(self.q_means))
+        logger.record("wayex/floor_active_fraction", np.mean(self.floor_active))
+        logger.record("wayex/batch_waypoint_value", np.mean(self.waypoint_values))
+
+
+class WayExMixin:
+    """Turns an SB3 off-policy algorithm into its WayEx variant; put it first in the bases.
+
+    It checks the WayEx options, installs :class:`~wayex.algorithms.buffers.WaypointReplayBuffer`
+    as the replay buffer and computes the critic target from a batch and the algorithm's V'(s').
+    The options are plain attributes, so the model saves and loads as its SB3 parent does (the
+    reading comes back as a string, which :mod:`wayex.algorithms.targets` accepts).
+
+    :param policy: as the SB3 algorithm.
+    :param env: as the SB3 algorithm.
+    :param target_mode: ``bound`` (default), ``paper`` or ``reward``, see :class:`TargetMode`.
+    :param waypoint_warmup_steps: gradient steps on the waypoint floor alone (Alg. 1: 1000).
+    :param far_bootstrap: whether transitions into states near no waypoint bootstrap from the
+        critic (the paper) or learn the far value alone (see :func:`wayex_target`).
+    :param kwargs: every other argument of the SB3 algorithm.
+    """
+
+    # set by OffPolicyAlgorithm / BaseAlgorithm, which come after this mixin in the bases
+    gamma: float
+    replay_buffer: ReplayBuffer | None
+    _vec_normalize_env: VecNormalize | None
+
+    def __init__(
+        self,
+        policy: Any,
+        env: Any,
+        *,
+        target_mode: TargetMode | str = TargetMode.BOUND,
+        waypoint_warmup_steps: int = 1000,
+        far_bootstrap: bool = True,
+        **kwargs: Any,
+    ) -> None:
+        name = type(self).__name__
+        buffer_class = kwargs.get("replay_buffer_class")
+        if buffer_class is not None and not (isinstance(buffer_class, type) and issubclass(buffer_class, WaypointReplayBuffer)):
+            raise ValueError(
+                f"{name} needs a WaypointReplayBuffer (or a subclass) as replay_buffer_class, got {buffer_class!r}"
+            )
+        if kwargs.get("n_steps", 1) != 1:
+            # SB3 would only warn and drop n_steps once a replay_buffer_class is given
+            raise ValueError(f"{name} does not support n-step returns: WaypointReplayBuffer stores single steps")
+        if waypoint_warmup_steps < 0:
+            raise ValueError(f"waypoint_warmup_steps must be >= 0, got {waypoint_warmup_steps}")
+        if kwargs.get("replay_buffer_class") is None:
+            kwargs["replay_buffer_class"] = WaypointReplayBuffer
+        self.target_mode = TargetMode(target_mode)
+        self.waypoint_warmup_steps = waypoint_warmup_steps
+        self.far_bootstrap = far_bootstrap
+        super().__init__(policy, env, **kwargs)  # type: ignore[call-arg]
+
+    def _sample_waypoint_batch(self, batch_size: int) -> WaypointReplayBufferSamples:
+        """A batch from the replay buffer, with the waypoint values the target needs.
+
+        :param batch_size: number of transitions.
+        """
+        assert self.replay_buffer is not None
+        replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+        if not isinstance(replay_data, WaypointReplayBufferSamples):
+            # a replay buffer swapped in after construction (or by a loaded model) would otherwise
+            # fail later with an AttributeError on waypoint_values
+            raise TypeError(
+                f"{type(self).__name__} needs WaypointReplayBuffer samples, got {type(replay_data).__name__}"
+            )
+        return replay_data
+
+    def _wayex_critic_target(
+        self,
+        replay_data: WaypointReplayBufferSamples,
+        next_values: th.Tensor,
+        *,
+        update: int,
+        stats: WayExTrainStats,
+    ) -> th.Tensor:
+        """The WayEx critic target of a batch, shaped like ``next_values``.
+
+        :param replay_data: the batch.
+        :param next_values: the algorithm's V'(s') from its target networks, shape (B, 1), or
+            (B, N) for a distributional critic (one column per target quantile).
+        :param update: index of this gradient update since training began (0 for the first);
+            the first ``waypoint_warmup_steps`` updates learn the floor alone.
+        :param stats: where the floor's share of the targets and the batch's mean W(s') go.
+        """
+        discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
+        batch = dict(
+            rewards=replay_data.rewards,
+            dones=replay_data.dones,
+            discounts=discounts,
+            waypoint_values=replay_data.waypoint_values,
+            waypoint_values_prev=replay_data.waypoint_values_prev,
+        )
+        target = wayex_target(
+            self.target_mode,
+            next_values=next_values,
+            warming_up=update < self.waypoint_warmup_steps,
+            waypoint_proximal=replay_data.waypoint_proximal,
+            far_bootstrap=self.far_bootstrap,
+            **batch,
+        )
+        # The floor is one value per transition, (B, 1); against (B, N) quantiles it bounds every
+        # quantile, and the warm-up's floor-only target becomes a point mass on all of them.
+        target = th.broadcast_to(target, th.broadcast_shapes(target.shape, next_values.shape))
+        floor = waypoint_floor(self.target_mode, **batch)
+        stats.floor_active.append((target <= floor).float().mean().item())
+        stats.waypoint_values.append(replay_data.waypoint_values.mean().item())
+        return target

@@ -1,0 +1,51 @@
+from __future__ import annotations
+
+import pytest
+
+from wayex.errors import ConfigError
+from wayex.methods import check_algo, get_method, method_names, table_one
+from wayex.training import TrainConfig
+
+
+def test_table_one_of_the_paper_comes_out_of_the_registry():
+    # Table I of the paper: (requires action space, requires pre-training, expert demos)
+    paper = {
+        "SAC (S)": ("no", "no", "0"),
+        "SAC (D)": ("no", "no", "0"),
+        "HER": ("no", "no", "0"),
+        "SAC + RB": ("yes", "no", "1 or 100"),
+        "SAC + MCAC": ("yes", "no", "1 or 100"),
+        "AWAC": ("yes", "yes", "1 or 100"),
+        "AWAC + MCAC": ("yes", "yes", "1 or 100"),
+        "WayEx": ("no", "no", "1"),
+    }
+    rows = {row["label"]: (row["requires action space"], row["requires pre-training"], row["expert demos"]) for row in table_one()}
+    assert rows == paper
+    assert method_names()[-1] == "wayex" and len(method_names()) == 8
+
+
+def test_unknown_method_and_wrong_algo_or_demo_count_are_refused_with_the_fix():
+    with pytest.raises(ConfigError, match="known methods: sac-sparse"):
+        get_method("ppo")
+    with pytest.raises(ConfigError, match="--algo applies to wayex"):
+        check_algo(get_method("sac-rb"), "td3")
+    with pytest.raises(ConfigError, match="choose one of sac, td3, ddpg, tqc"):
+        check_algo(get_method("wayex"), "ppo")
+    with pytest.raises(ConfigError, match="one state-only demonstration"):
+        TrainConfig(method="wayex", demos=100)
+    with pytest.raises(ConfigError, match="--demos applies to sac-rb, sac-mcac, awac, awac-mcac"):
+        TrainConfig(method="sac-dense", demos=100)
+    TrainConfig(method="awac-mcac", demos=100)  # the paper's 100-demo setting
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        (dict(), "door-open__wayex-bound__s0"),
+        (dict(target="reward", algo="tqc", seed=3), "door-open__wayex-reward-tqc__s3"),
+        (dict(method="sac-mcac", demos=1), "door-open__sac-mcac-d1__s0"),
+        (dict(method="her", seed=1), "door-open__her__s1"),
+    ],
+)
+def test_run_names_say_method_reading_algorithm_and_demos(kwargs, name):
+    assert TrainConfig(**kwargs).run_name == name

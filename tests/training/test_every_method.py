@@ -1,0 +1,60 @@
+"""Every method of the registry trains on real door-open for a few hundred steps and loads back."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from wayex.evaluate import evaluate_run
+from wayex.methods import method_names
+from wayex.training import TrainConfig, load_run, train
+
+pytestmark = pytest.mark.integration
+
+TINY = dict(steps=400, learning_starts=160, waypoint_warmup_steps=50, eval_freq=200, eval_episodes=1,
+            batch_size=32, net_arch=(32, 32), progress=False, buffer_size=2000, pretrain_steps=50)
+CASES = [dict(method=name) for name in method_names() if name != "wayex"] + [
+    dict(method="wayex", algo=algo, target=target)
+    for algo, target in (("sac", "reward"), ("td3", "bound"), ("ddpg", "paper"), ("tqc", "reward"))
+]
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(str(v) for v in c.values()))
+def test_trains_saves_and_loads(case, tmp_path):
+    result = train(TrainConfig(out=str(tmp_path / "run"), seed=2, **{**TINY, **case}))
+    assert [row["timesteps"] for row in result.evaluations] == [0, 200, 400]
+    config, model, demo = load_run(result.run_dir)
+    assert config.method == case["method"] and demo.task_id == "door-open"
+    saved = yaml.safe_load((result.run_dir / "config.yaml").read_text())
+    assert saved["learning_starts"] == 160 and saved["algo"] == case.get("algo", "sac")
+    action, _ = model.predict(np.zeros(39, dtype=np.float32), deterministic=True)
+    assert action.shape == (4,) and np.all(np.abs(action) <= 1.0)
+    report = evaluate_run(result.run_dir, episodes=1, seed=0)
+    assert set(report["placements"]) == {"demo", "trained_sigma", "full_distribution"}
+
+
+@pytest.mark.parametrize("name", ["sac-rb", "sac-mcac", "awac-mcac"])
+def test_demo_methods_start_with_every_demo_transition_in_the_buffer(name):
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from wayex.experts import record_demos
+    from wayex.methods import build_model, get_method, wrap_env
+    from wayex.tasks import get_task
+
+    config = TrainConfig(method=name, demos=2, **{**TINY, "pretrain_steps": 20})
+    demos = record_demos("door-open", episodes=2, seed=0)
+    entry = get_task("door-open")
+    method = get_method(name)
+    env = DummyVecEnv([lambda: Monitor(wrap_env(method, entry.make_env(seed=0), entry.spec))])
+    model = build_model(method, config, env, demos, tensorboard_log=None)
+    transitions = sum(d.num_states - 1 for d in demos)
+    assert model.replay_buffer.size() == transitions
+    assert model.replay_buffer.dones[:transitions, 0].sum() == 2  # two terminated episodes
+    assert model.num_timesteps == 0  # pre-training does not count as env steps
+
+
+def test_pretrained_methods_act_with_their_policy_from_the_first_step():
+    assert TrainConfig(method="awac").learning_starts == 0
+    assert TrainConfig(method="sac-rb").learning_starts == 1000
