@@ -1,12 +1,14 @@
-"""Benchmark: WayEx (each target reading) vs SAC on the sparse reward alone, on Meta-World door-open.
+"""Benchmark on Meta-World door-open: WayEx (each target reading) against the paper's baselines.
 
 Same seeds, same budget, one demo per seed (recorded with the scripted policy from placement seed
-= run seed). Each cell is a normal ``wayex train`` run folder under ``--root``; cells that already
-finished are not re-run, so the script can be stopped and started again. Writes
-``door_open.json`` (per-run success curves, steps to 80 % success at the demo's start/goal) and
-``door_open.png`` into ``--out``.
+= run seed; the baselines that read demo transitions get that same demo). Each cell is a normal
+``wayex train`` run folder under ``--root``; cells that already finished are not re-run, so the
+script can be stopped and started again. Writes ``<name>.json`` (per-run success curves, steps to
+80 % success at the demo's start/goal) and ``<name>.png`` into ``--out``.
 
-    python benchmarks/door_open.py --steps 60000 --seeds 0 1 2 --workers 2
+    python benchmarks/door_open.py --steps 60000 --seeds 0 1 2 --workers 2          # issue 2: readings vs SAC (S)
+    python benchmarks/door_open.py --name door_open_baselines --steps 20000 --seeds 0 \
+        --variants wayex-reward sac-sparse sac-dense her sac-rb sac-mcac awac awac-mcac   # every method
 
 Runs take ~30 env-steps/s each with two in parallel on a 2-core CPU (one torch thread each).
 """
@@ -24,8 +26,16 @@ from pathlib import Path
 VARIANTS = {
     "wayex-bound": ["--method", "wayex", "--target", "bound"],
     "wayex-paper": ["--method", "wayex", "--target", "paper"],
+    "wayex-reward": ["--method", "wayex", "--target", "reward"],
     "sac-sparse": ["--method", "sac-sparse"],
+    "sac-dense": ["--method", "sac-dense"],
+    "her": ["--method", "her"],
+    "sac-rb": ["--method", "sac-rb"],
+    "sac-mcac": ["--method", "sac-mcac"],
+    "awac": ["--method", "awac"],
+    "awac-mcac": ["--method", "awac-mcac"],
 }
+DEFAULT_VARIANTS = ["wayex-bound", "wayex-paper", "sac-sparse"]
 
 
 def cell_dir(root: Path, variant: str, seed: int) -> Path:
@@ -84,7 +94,8 @@ def plot(results: dict, out_png: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    colors = {"wayex-bound": "tab:blue", "wayex-paper": "tab:orange", "sac-sparse": "tab:gray"}
+    palette = plt.get_cmap("tab10")
+    colors = {name: palette(i) for i, name in enumerate(VARIANTS)}
     fig, (ax, progress) = plt.subplots(1, 2, figsize=(12, 4.2))
     seen = set()
     for run in results["runs"]:
@@ -92,12 +103,12 @@ def plot(results: dict, out_png: Path) -> None:
         seen.add(run["variant"])
         style = dict(color=colors.get(run["variant"]), alpha=0.85, linestyle=["-", "--", ":"][run["seed"] % 3])
         ax.plot(run["timesteps"], run["success_demo"], label=label, **style)
-        if run["variant"] != "sac-sparse":
+        if run["variant"].startswith("wayex"):
             progress.plot(run["timesteps"], run["best_waypoint"], label=f"{run['variant']} seed {run['seed']}", **style)
     ax.axhline(0.8, color="k", linewidth=0.6, linestyle=":")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("success rate at the demo's start/goal")
-    ax.set_title("door-open, one demonstration (line style = seed)")
+    ax.set_title(f"door-open, one demonstration, {results['steps']} steps (line style = seed)")
     ax.set_ylim(-0.03, 1.03)
     ax.grid(alpha=0.3)
     ax.legend()
@@ -115,13 +126,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=60_000)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    parser.add_argument("--variants", nargs="+", default=DEFAULT_VARIANTS, choices=list(VARIANTS))
+    parser.add_argument("--name", default="door_open", help="stem of the output files (and of the default --root)")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--root", type=Path, default=Path("runs/benchmark_door_open"))
+    parser.add_argument("--root", type=Path, default=None, help="where the cells' run folders go (default: runs/benchmark_<name>)")
     parser.add_argument("--out", type=Path, default=Path("docs/results"))
     parser.add_argument("--collect-only", action="store_true", help="only aggregate the cells already run")
     parser.add_argument("extra", nargs="*", help="extra `wayex train` options for every cell (after --)")
     args = parser.parse_args()
+    args.root = args.root or Path("runs") / f"benchmark_{args.name}"
     args.root.mkdir(parents=True, exist_ok=True)
     if not args.collect_only:
         cells = [(v, s) for s in args.seeds for v in args.variants]
@@ -131,8 +144,8 @@ def main() -> None:
     results = collect(args.root, args.variants, args.seeds)
     results["steps"] = args.steps
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "door_open.json").write_text(json.dumps(results, indent=2) + "\n")
-    plot(results, args.out / "door_open.png")
+    (args.out / f"{args.name}.json").write_text(json.dumps(results, indent=2) + "\n")
+    plot(results, args.out / f"{args.name}.png")
     for run in results["runs"]:
         print(f"{run['variant']:12s} seed {run['seed']}: final success {run['final_success_demo']:.2f}, "
               f"steps to 80% {run['steps_to_80pct_demo']}, best waypoint {max(run['best_waypoint'])}")

@@ -49,3 +49,11 @@ def test_unknown_method_and_wrong_algo_or_demo_count_are_refused_with_the_fix():
 )
 def test_run_names_say_method_reading_algorithm_and_demos(kwargs, name):
     assert TrainConfig(**kwargs).run_name == name
+
+
+def test_defaults_that_depend_on_the_method_or_reading_are_resolved_into_the_config():
+    assert TrainConfig(target="reward").far_bootstrap is False  # the far max makes this reading drift
+    assert TrainConfig(target="bound").far_bootstrap is True
+    assert TrainConfig(target="reward", far_bootstrap=True).far_bootstrap is True
+    assert TrainConfig(method="awac").learning_starts == 0 and TrainConfig().learning_starts == 1000
+    assert TrainConfig(target="reward").to_dict()["far_bootstrap"] is False  # config.yaml holds the value used

@@ -55,6 +55,3 @@ def test_demo_methods_start_with_every_demo_transition_in_the_buffer(name):
     assert model.num_timesteps == 0  # pre-training does not count as env steps
 
 
-def test_pretrained_methods_act_with_their_policy_from_the_first_step():
-    assert TrainConfig(method="awac").learning_starts == 0
-    assert TrainConfig(method="sac-rb").learning_starts == 1000

@@ -57,8 +57,8 @@ class TrainConfig:
     """AWAC's temperature: actor weights exp(advantage / lambda)."""
     her_goals: int = 4
     """HER: relabelled goals per real transition (strategy: future)."""
-    far_bootstrap: bool = True
-    """Let transitions into states near no waypoint bootstrap from the critic (the paper); --no-far-bootstrap gives them the far value alone."""
+    far_bootstrap: bool | None = None
+    """Let transitions into states near no waypoint bootstrap from the critic (the paper's max); none: on for bound and paper, off for reward, where it makes the critic drift (docs/design.md)."""
     waypoint_warmup_steps: int = 1000
     """Updates on the waypoint floor alone before the critic's bootstrap enters the target (Alg. 1: 1000)."""
     initial_threshold: float = 0.05
@@ -113,6 +113,8 @@ class TrainConfig:
         for name in ("steps", "batch_size", "buffer_size", "eval_freq", "eval_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.far_bootstrap is None:
+            object.__setattr__(self, "far_bootstrap", self.target != "reward")
         if self.learning_starts is None:
             object.__setattr__(self, "learning_starts", 0 if method.pretraining else 1000)
         if self.learning_starts < 0 or self.waypoint_warmup_steps < 0 or self.demo_index < 0:
