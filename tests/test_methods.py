@@ -57,3 +57,11 @@ def test_defaults_that_depend_on_the_method_or_reading_are_resolved_into_the_con
     assert TrainConfig(target="reward", far_bootstrap=True).far_bootstrap is True
     assert TrainConfig(method="awac").learning_starts == 0 and TrainConfig().learning_starts == 1000
     assert TrainConfig(target="reward").to_dict()["far_bootstrap"] is False  # config.yaml holds the value used
+
+
+def test_entropy_options_are_refused_where_there_is_no_entropy_term():
+    with pytest.raises(ConfigError, match="apply to SAC and TQC"):
+        TrainConfig(algo="td3", target_entropy=0.0)
+    with pytest.raises(ConfigError, match="has no entropy term"):
+        TrainConfig(method="awac", ent_coef="0.1")
+    assert TrainConfig(algo="tqc", target_entropy=-2.0).target_entropy == -2.0

@@ -246,6 +246,8 @@ def algorithm_kwargs(method: MethodSpec, config: Any, algo: str) -> dict[str, An
         if not str(ent_coef).startswith("auto"):
             ent_coef = float(ent_coef)
         kwargs["ent_coef"] = ent_coef
+        if config.target_entropy is not None:
+            kwargs["target_entropy"] = float(config.target_entropy)
     if method.uses_waypoints:
         kwargs.update(
             target_mode=config.target,

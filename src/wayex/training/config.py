@@ -51,6 +51,8 @@ class TrainConfig:
     """Hidden layer sizes of actor and critics."""
     ent_coef: str = "auto"
     """SAC entropy coefficient: auto (tuned) or a number."""
+    target_entropy: float | None = None
+    """Entropy the tuned coefficient aims at (SAC, TQC; none: SB3's -dim(action)); higher keeps exploring longer."""
     pretrain_steps: int = 25_000
     """Offline gradient steps on the demos before going online (AWAC; the paper: 25,000)."""
     awac_lambda: float = 1.0
@@ -99,11 +101,14 @@ class TrainConfig:
     """Free-form labels kept in config.yaml (benchmarks use it)."""
 
     def __post_init__(self) -> None:
+        from wayex.errors import ConfigError
         from wayex.methods import check_algo, get_method
 
         method = get_method(self.method)
         check_algo(method, self.algo)
         method.check_demos(self.demos)
+        if (self.target_entropy is not None or self.ent_coef != "auto") and (self.algo in ("td3", "ddpg") or method.pretraining):
+            raise ConfigError(f"--ent-coef and --target-entropy apply to SAC and TQC; {self.method} on {self.algo if not method.pretraining else 'AWAC'} has no entropy term")
         if self.demo_index >= self.demos and method.learns_from_demo_transitions:
             raise ValueError(f"--demo-index {self.demo_index} is out of range for --demos {self.demos}")
         if self.pretrain_steps < 0 or self.her_goals < 1 or not self.awac_lambda > 0:
