@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import gymnasium as gym
+import numpy as np
 
 from wayex.demo import Demonstration
 from wayex.errors import ConfigError
@@ -231,7 +232,7 @@ def algorithm_kwargs(method: MethodSpec, config: Any, algo: str) -> dict[str, An
     """Constructor arguments of the method's algorithm from a :class:`~wayex.training.TrainConfig`."""
     kwargs: dict[str, Any] = dict(
         learning_rate=config.learning_rate,
-        buffer_size=min(config.buffer_size, config.steps + _demo_capacity(method, config)),
+        buffer_size=min(config.buffer_size, config.steps),
         learning_starts=config.learning_starts,
         batch_size=config.batch_size,
         tau=config.tau,
@@ -270,11 +271,6 @@ def algorithm_kwargs(method: MethodSpec, config: Any, algo: str) -> dict[str, An
     return kwargs
 
 
-def _demo_capacity(method: MethodSpec, config: Any) -> int:
-    # room for the demo transitions next to the online ones, so that none are overwritten
-    return 200 * config.demos if method.learns_from_demo_transitions else 0
-
-
 def build_model(method: MethodSpec, config: Any, env: Any, demos: Sequence[Demonstration], *, tensorboard_log: str | None) -> Any:
     """The method's model, with its buffer seeded and its pre-training done.
 
@@ -286,7 +282,16 @@ def build_model(method: MethodSpec, config: Any, env: Any, demos: Sequence[Demon
     """
     cls = model_class(method, config.algo)
     policy = "MultiInputPolicy" if method.goal_conditioned else "MlpPolicy"
-    model = cls(policy, env, tensorboard_log=tensorboard_log, **algorithm_kwargs(method, config, config.algo))
+    kwargs = algorithm_kwargs(method, config, config.algo)
+    if method.learns_from_demo_transitions:
+        # room for the demo transitions next to the online ones: with --buffer-size >= --steps none is overwritten
+        kwargs["buffer_size"] += sum(len(demo.actions) for demo in demos if demo.actions is not None)
+    if config.algo in ("td3", "ddpg"):
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        size = int(np.prod(env.action_space.shape))
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(size), np.full(size, config.action_noise))
+    model = cls(policy, env, tensorboard_log=tensorboard_log, **kwargs)
     if method.learns_from_demo_transitions:
         from wayex.algorithms.demo_transitions import add_demonstrations
 

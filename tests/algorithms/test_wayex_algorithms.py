@@ -165,8 +165,11 @@ def test_critic_target_is_wayex_target_of_the_algorithms_own_next_values(cls, mo
     th.testing.assert_close(targets[0], expected)
     logged = model.logger.name_to_value
     assert logged["train/critic_loss"] == pytest.approx(loss, rel=1e-5)
-    floor_active = (expected <= floor_of(mode)).float().mean().item()
-    assert logged["wayex/floor_active_fraction"] == pytest.approx(floor_active)
+    if mode == "reward":  # no floor holds targets up in this reading: nothing to log
+        assert "wayex/floor_active_fraction" not in logged
+    else:
+        floor_active = (expected <= floor_of(mode)).float().mean().item()
+        assert logged["wayex/floor_active_fraction"] == pytest.approx(floor_active)
     assert logged["wayex/batch_waypoint_value"] == pytest.approx(-3.5)
     assert np.isfinite(logged["train/q_mean"])
     if mode == "bound":
@@ -197,6 +200,10 @@ def test_options_are_checked(cls, point_env, point_demo_states):
     with pytest.raises(ValueError, match="TargetMode"):
         make_model(cls, env, target_mode="max")
     assert make_model(cls, env, target_mode="reward").replay_buffer_class is WaypointReplayBuffer
+    # the far max is the paper's for the floors and off by default for the reward reading, where it drifts
+    assert make_model(cls, env, target_mode="reward").far_bootstrap is False
+    assert make_model(cls, env, target_mode="bound").far_bootstrap is True
+    assert make_model(cls, env, target_mode="reward", far_bootstrap=True).far_bootstrap is True
 
 
 def test_a_sample_without_waypoint_values_is_refused(point_env, point_demo_states, monkeypatch):

@@ -55,3 +55,38 @@ def test_demo_methods_start_with_every_demo_transition_in_the_buffer(name):
     assert model.num_timesteps == 0  # pre-training does not count as env steps
 
 
+
+
+def test_td3_and_ddpg_explore_with_gaussian_action_noise():
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from wayex.experts import record_demos
+    from wayex.methods import build_model, get_method, wrap_env
+    from wayex.tasks import get_task
+    from wayex.training.run import build_rewarder
+
+    entry, method = get_task("door-open"), get_method("wayex")
+    demo = record_demos("door-open", episodes=1, seed=0)[0]
+    for algo in ("td3", "ddpg"):
+        config = TrainConfig(algo=algo, action_noise=0.2, **TINY)
+        env = DummyVecEnv([lambda: Monitor(wrap_env(method, entry.make_env(seed=0), entry.spec, build_rewarder(config, demo)))])
+        model = build_model(method, config, env, [demo], tensorboard_log=None)
+        assert isinstance(model.action_noise, NormalActionNoise)
+        np.testing.assert_allclose(model.action_noise._sigma, np.full(4, 0.2))
+
+
+def test_a_state_only_demo_is_refused_for_a_method_that_needs_actions_before_anything_is_written(tmp_path):
+    import dataclasses
+
+    from wayex.demo import save_demos
+    from wayex.errors import DemoError
+    from wayex.experts import record_demos
+
+    demo = dataclasses.replace(record_demos("door-open", episodes=1, seed=0)[0], actions=None, observations=None)
+    save_demos(tmp_path / "states.npz", [demo])
+    out = tmp_path / "run"
+    with pytest.raises(DemoError, match="sac-rb needs demonstrations with observations and actions"):
+        train(TrainConfig(method="sac-rb", demo=str(tmp_path / "states.npz"), out=str(out), **TINY))
+    assert not out.exists()

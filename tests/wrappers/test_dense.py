@@ -19,6 +19,8 @@ def test_pays_the_dense_reward_and_runs_to_the_time_limit_through_success(point_
         if truncated:
             break
     assert steps == 30 and any(successes)  # success did not end the episode
+    first = successes.index(True)
+    assert all(successes[first:])  # and the episode counts as a success, as for the sparse methods
 
 
 def test_refuses_a_bad_length(point_env):

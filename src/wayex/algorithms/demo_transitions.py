@@ -30,19 +30,11 @@ def add_demonstrations(buffer: ReplayBuffer, demos: Sequence[Demonstration], *, 
     """
     if buffer.n_envs != 1:
         raise ValueError(f"demonstrations go into a single-env buffer, this one has n_envs={buffer.n_envs}")
-    obs_shape, action_dim = buffer.obs_shape, buffer.action_dim
+    check_demonstrations(demos, obs_shape=tuple(buffer.obs_shape), action_dim=buffer.action_dim, method=method)
     added = 0
-    for index, demo in enumerate(demos):
-        where = f"{method} needs demonstrations with observations and actions; demo {index} of {demo.task_id!r}"
-        if demo.observations is None or demo.actions is None:
-            raise DemoError(f"{where} has {'no observations' if demo.observations is None else 'no actions'}: record it with `wayex demo record`")
+    for demo in demos:
         observations = np.asarray(demo.observations, dtype=np.float32)
         actions = np.asarray(demo.actions, dtype=np.float32)
-        if observations.shape[1:] != tuple(obs_shape) or actions.shape[1:] != (action_dim,):
-            raise DemoError(
-                f"{where} has observations {observations.shape[1:]} and actions {actions.shape[1:]}, "
-                f"the task env has {tuple(obs_shape)} and ({action_dim},): was it recorded on another task?"
-            )
         # SB3 stores actions rescaled to [-1, 1]; scripted experts may also exceed the bounds the env clips to
         low, high = buffer.action_space.low, buffer.action_space.high
         actions = 2.0 * (np.clip(actions, low, high) - low) / (high - low) - 1.0
@@ -60,3 +52,26 @@ def add_demonstrations(buffer: ReplayBuffer, demos: Sequence[Demonstration], *, 
             )
             added += 1
     return added
+
+
+def check_demonstrations(
+    demos: Sequence[Demonstration], *, obs_shape: tuple[int, ...], action_dim: int, method: str = "this method"
+) -> None:
+    """Refuse demonstrations that cannot become transitions of an env with these spaces.
+
+    :param demos: the demonstrations.
+    :param obs_shape: the env's observation shape.
+    :param action_dim: the env's action size.
+    :param method: the method's name, for the error message.
+    :raises DemoError: saying which demo is unusable and why.
+    """
+    for index, demo in enumerate(demos):
+        where = f"{method} needs demonstrations with observations and actions; demo {index} of {demo.task_id!r}"
+        if demo.observations is None or demo.actions is None:
+            raise DemoError(f"{where} has {'no observations' if demo.observations is None else 'no actions'}: record it with `wayex demo record`")
+        observations, actions = np.asarray(demo.observations), np.asarray(demo.actions)
+        if observations.shape[1:] != tuple(obs_shape) or actions.shape[1:] != (action_dim,):
+            raise DemoError(
+                f"{where} has observations {observations.shape[1:]} and actions {actions.shape[1:]}, "
+                f"the task env has {tuple(obs_shape)} and ({action_dim},): was it recorded on another task?"
+            )

@@ -38,10 +38,11 @@ class WayExTrainStats:
 
         :param logger: the algorithm's logger.
         """
-        if not self.floor_active:
+        if not self.q_means:
             return
         logger.record("train/q_mean", np.mean(self.q_means))
-        logger.record("wayex/floor_active_fraction", np.mean(self.floor_active))
+        if self.floor_active:
+            logger.record("wayex/floor_active_fraction", np.mean(self.floor_active))
         logger.record("wayex/batch_waypoint_value", np.mean(self.waypoint_values))
 
 
@@ -58,7 +59,8 @@ class WayExMixin:
     :param target_mode: ``bound`` (default), ``paper`` or ``reward``, see :class:`TargetMode`.
     :param waypoint_warmup_steps: gradient steps on the waypoint floor alone (Alg. 1: 1000).
     :param far_bootstrap: whether transitions into states near no waypoint bootstrap from the
-        critic (the paper) or learn the far value alone (see :func:`wayex_target`).
+        critic (the paper) or learn the far value alone (see :func:`wayex_target`); None: on for
+        ``bound`` and ``paper``, off for ``reward``, where the far max makes the critic drift.
     :param kwargs: every other argument of the SB3 algorithm.
     """
 
@@ -74,7 +76,7 @@ class WayExMixin:
         *,
         target_mode: TargetMode | str = TargetMode.BOUND,
         waypoint_warmup_steps: int = 1000,
-        far_bootstrap: bool = True,
+        far_bootstrap: bool | None = None,
         **kwargs: Any,
     ) -> None:
         name = type(self).__name__
@@ -92,7 +94,7 @@ class WayExMixin:
             kwargs["replay_buffer_class"] = WaypointReplayBuffer
         self.target_mode = TargetMode(target_mode)
         self.waypoint_warmup_steps = waypoint_warmup_steps
-        self.far_bootstrap = far_bootstrap
+        self.far_bootstrap = self.target_mode is not TargetMode.REWARD if far_bootstrap is None else far_bootstrap
         super().__init__(policy, env, **kwargs)  # type: ignore[call-arg]
 
     def _sample_waypoint_batch(self, batch_size: int) -> WaypointReplayBufferSamples:
@@ -146,7 +148,8 @@ class WayExMixin:
         # The floor is one value per transition, (B, 1); against (B, N) quantiles it bounds every
         # quantile, and the warm-up's floor-only target becomes a point mass on all of them.
         target = th.broadcast_to(target, th.broadcast_shapes(target.shape, next_values.shape))
-        floor = waypoint_floor(self.target_mode, **batch)
-        stats.floor_active.append((target <= floor).float().mean().item())
+        if self.target_mode is not TargetMode.REWARD:  # the reward reading has no floor to hold targets up
+            floor = waypoint_floor(self.target_mode, **batch)
+            stats.floor_active.append((target <= floor).float().mean().item())
         stats.waypoint_values.append(replay_data.waypoint_values.mean().item())
         return target

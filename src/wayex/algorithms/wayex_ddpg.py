@@ -27,7 +27,8 @@ class WayExDDPG(WayExTD3):
     :param target_mode: ``bound`` (default), ``paper`` or ``reward``, see :class:`TargetMode`.
     :param waypoint_warmup_steps: gradient steps on the waypoint floor alone (Alg. 1: 1000).
     :param far_bootstrap: whether transitions into states near no waypoint bootstrap from the
-        critic (the paper) or learn the far value alone (see :func:`wayex_target`).
+        critic (the paper) or learn the far value alone (see :func:`wayex_target`); None: on for
+        ``bound`` and ``paper``, off for ``reward``, where the far max makes the critic drift.
     :param _init_setup_model: whether to build the networks now (SB3's ``load`` builds them later).
     :param kwargs: every other DDPG argument; ``policy_delay``, ``target_policy_noise`` and
         ``target_noise_clip`` are fixed by DDPG (use :class:`WayExTD3` to set them).
@@ -40,7 +41,7 @@ class WayExDDPG(WayExTD3):
         *,
         target_mode: TargetMode | str = TargetMode.BOUND,
         waypoint_warmup_steps: int = 1000,
-        far_bootstrap: bool = True,
+        far_bootstrap: bool | None = None,
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:

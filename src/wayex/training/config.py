@@ -51,6 +51,8 @@ class TrainConfig:
     """Hidden layer sizes of actor and critics."""
     ent_coef: str = "auto"
     """SAC entropy coefficient: auto (tuned) or a number."""
+    action_noise: float = 0.1
+    """Std of the Gaussian exploration noise of TD3 and DDPG (deterministic policies), in units of the half action range."""
     target_entropy: float | None = None
     """Entropy the tuned coefficient aims at (SAC, TQC; none: SB3's -dim(action)); higher keeps exploring longer."""
     pretrain_steps: int = 25_000
@@ -107,10 +109,17 @@ class TrainConfig:
         method = get_method(self.method)
         check_algo(method, self.algo)
         method.check_demos(self.demos)
-        if (self.target_entropy is not None or self.ent_coef != "auto") and (self.algo in ("td3", "ddpg") or method.pretraining):
+        if (self.target_entropy is not None or self.ent_coef not in ("auto", "0")) and (self.algo in ("td3", "ddpg") or method.pretraining):
             raise ConfigError(f"--ent-coef and --target-entropy apply to SAC and TQC; {self.method} on {self.algo if not method.pretraining else 'AWAC'} has no entropy term")
         if self.demo_index >= self.demos and method.learns_from_demo_transitions:
-            raise ValueError(f"--demo-index {self.demo_index} is out of range for --demos {self.demos}")
+            raise ConfigError(
+                f"--demo-index {self.demo_index}: the demo that gives the start/goal must be one of the "
+                f"--demos {self.demos} the method learns from (index < {self.demos})"
+            )
+        if self.action_noise < 0:
+            raise ConfigError(f"--action-noise must be >= 0, got {self.action_noise}")
+        if method.pretraining and self.ent_coef == "auto":
+            object.__setattr__(self, "ent_coef", "0")  # AWAC has no entropy term: say so in config.yaml
         if self.pretrain_steps < 0 or self.her_goals < 1 or not self.awac_lambda > 0:
             raise ValueError("--pretrain-steps must be >= 0, --her-goals >= 1 and --awac-lambda > 0")
         if self.target not in ("bound", "paper", "reward"):

@@ -13,6 +13,7 @@ from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
+from wayex.algorithms.demo_transitions import check_demonstrations
 from wayex.curriculum import ExpansionConfig, KnowledgeExpansionCallback, SigmaSchedule
 from wayex.demo import Demonstration, load_demos, save_demos
 from wayex.errors import DemoError, RunFolderError
@@ -120,6 +121,16 @@ def train(config: TrainConfig) -> RunResult:
     demo, demos = resolve_demos(config)
     demo.check_task(config.task, spec.feature_names)
     check_task(method, spec, config)
+    train_env = entry.make_env(seed=config.seed)
+    if method.learns_from_demo_transitions:  # refuse state-only or foreign demos before anything is written
+        try:
+            check_demonstrations(
+                demos, obs_shape=train_env.observation_space.shape,
+                action_dim=int(np.prod(train_env.action_space.shape)), method=method.name,
+            )
+        except DemoError:
+            train_env.close()
+            raise
     run_dir.mkdir(parents=True, exist_ok=True)
     if config.torch_threads is not None:
         th.set_num_threads(config.torch_threads)
@@ -127,7 +138,6 @@ def train(config: TrainConfig) -> RunResult:
     # the demo that gives the start/goal comes first: load_run reads demonstration 0
     save_demos(run_dir / DEMO_FILE, [demo] + [d for i, d in enumerate(demos) if d is not demo])
 
-    train_env = entry.make_env(seed=config.seed)
     train_env.set_placement("demo", demo.placement)
     rewarder: WaypointRewarder | None = None
     schedule = SigmaSchedule(
