@@ -66,7 +66,7 @@ class WaypointReplayBuffer(ReplayBuffer):
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> WaypointReplayBufferSamples:
         env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
-        base = self._samples_at(batch_inds, env_indices, env)
+        base = transition_samples(self, batch_inds, env_indices, env)
         return WaypointReplayBufferSamples(
             *base,
             waypoint_values=self.to_torch(self.waypoint_values[batch_inds, env_indices].reshape(-1, 1)),
@@ -74,21 +74,30 @@ class WaypointReplayBuffer(ReplayBuffer):
             waypoint_proximal=self.to_torch(self.waypoint_proximal[batch_inds, env_indices].reshape(-1, 1)),
         )
 
-    def _samples_at(
-        self, batch_inds: np.ndarray, env_indices: np.ndarray, env: VecNormalize | None
-    ) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor, th.Tensor, None]:
-        # Same as ReplayBuffer._get_samples, but with the env indices given so that the waypoint
-        # values come from the same (step, env) cells as the rest of the transition.
-        if self.optimize_memory_usage:
-            next_obs = self._normalize_obs(self.observations[(batch_inds + 1) % self.buffer_size, env_indices, :], env)
-        else:
-            next_obs = self._normalize_obs(self.next_observations[batch_inds, env_indices, :], env)
-        data = (
-            self._normalize_obs(self.observations[batch_inds, env_indices, :], env),
-            self.actions[batch_inds, env_indices, :],
-            next_obs,
-            (self.dones[batch_inds, env_indices] * (1 - self.timeouts[batch_inds, env_indices])).reshape(-1, 1),
-            self._normalize_reward(self.rewards[batch_inds, env_indices].reshape(-1, 1), env),
-        )
-        obs, actions, next_o, dones, rewards = map(self.to_torch, data)
-        return obs, actions, next_o, dones, rewards, None
+
+def transition_samples(
+    buffer: ReplayBuffer, batch_inds: np.ndarray, env_indices: np.ndarray, env: VecNormalize | None
+) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor, th.Tensor, None]:
+    """SB3's ``ReplayBuffer._get_samples`` with the env indices given, so that a subclass's own columns
+    can be read from the same (step, env) cells as the rest of each transition.
+
+    :param buffer: the replay buffer.
+    :param batch_inds: sampled steps.
+    :param env_indices: the env of each sampled step.
+    :param env: the VecNormalize to apply, if any.
+    :return: observations, actions, next observations, dones (time-outs excluded), rewards, and
+        None for the discounts (single-step returns).
+    """
+    if buffer.optimize_memory_usage:
+        next_obs = buffer._normalize_obs(buffer.observations[(batch_inds + 1) % buffer.buffer_size, env_indices, :], env)
+    else:
+        next_obs = buffer._normalize_obs(buffer.next_observations[batch_inds, env_indices, :], env)
+    data = (
+        buffer._normalize_obs(buffer.observations[batch_inds, env_indices, :], env),
+        buffer.actions[batch_inds, env_indices, :],
+        next_obs,
+        (buffer.dones[batch_inds, env_indices] * (1 - buffer.timeouts[batch_inds, env_indices])).reshape(-1, 1),
+        buffer._normalize_reward(buffer.rewards[batch_inds, env_indices].reshape(-1, 1), env),
+    )
+    obs, actions, next_o, dones, rewards = map(buffer.to_torch, data)
+    return obs, actions, next_o, dones, rewards, None

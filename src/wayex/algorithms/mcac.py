@@ -14,13 +14,13 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3 import SAC
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.policies import ContinuousCritic
-from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.common.vec_env import VecNormalize
 from stable_baselines3.sac.policies import Actor
-from torch.nn import functional as F
+
+from wayex.algorithms.buffers import transition_samples
+from wayex.algorithms.sac_loop import CriticTargetSAC
 
 
 class MCReturnReplayBufferSamples(NamedTuple):
@@ -161,35 +161,14 @@ class MCReturnReplayBuffer(ReplayBuffer):
             # the returns are sums of raw rewards: SB3's clipped, per-reward normalisation cannot be applied to them
             raise ValueError("MCReturnReplayBuffer does not support VecNormalize(norm_reward=True)")
         env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
-        # Same as ReplayBuffer._get_samples, but with the env indices kept so that the MC fields come
-        # from the same (step, env) cells as the rest of the transition.
-        if self.optimize_memory_usage:
-            next_obs = self.observations[(batch_inds + 1) % self.buffer_size, env_indices, :]
-        else:
-            next_obs = self.next_observations[batch_inds, env_indices, :]
-        data = (
-            self._normalize_obs(self.observations[batch_inds, env_indices, :], env),
-            self.actions[batch_inds, env_indices, :],
-            self._normalize_obs(next_obs, env),
-            (self.dones[batch_inds, env_indices] * (1 - self.timeouts[batch_inds, env_indices])).reshape(-1, 1),
-            self.rewards[batch_inds, env_indices].reshape(-1, 1),
-            self.mc_returns[batch_inds, env_indices].reshape(-1, 1),
-            self.tail_discounts[batch_inds, env_indices].reshape(-1, 1),
-            self._normalize_obs(self.tail_observations[batch_inds, env_indices, :], env),
-            self.mc_valid[batch_inds, env_indices].reshape(-1, 1),
-        )
-        obs, actions, next_o, dones, rewards, mc_returns, tail_discounts, tail_obs, mc_valid = map(self.to_torch, data)
+        # the MC columns come from the same (step, env) cells as the rest of the transition
+        cells = (batch_inds, env_indices)
         return MCReturnReplayBufferSamples(
-            observations=obs,
-            actions=actions,
-            next_observations=next_o,
-            dones=dones,
-            rewards=rewards,
-            discounts=None,
-            mc_returns=mc_returns,
-            tail_discounts=tail_discounts,
-            tail_observations=tail_obs,
-            mc_valid=mc_valid,
+            *transition_samples(self, batch_inds, env_indices, env),
+            mc_returns=self.to_torch(self.mc_returns[cells].reshape(-1, 1)),
+            tail_discounts=self.to_torch(self.tail_discounts[cells].reshape(-1, 1)),
+            tail_observations=self.to_torch(self._normalize_obs(self.tail_observations[batch_inds, env_indices, :], env)),
+            mc_valid=self.to_torch(self.mc_valid[cells].reshape(-1, 1)),
         )
 
 
@@ -268,13 +247,14 @@ def require_mc_return_buffer(kwargs: dict[str, Any], *, owner: str) -> None:
     kwargs["replay_buffer_kwargs"] = rb_kwargs
 
 
-class MCACSAC(SAC):
+class MCACSAC(CriticTargetSAC):
     """SAC whose critic learns from the MCAC target (:func:`mcac_target`).
 
     The replay buffer is :class:`MCReturnReplayBuffer` (set by default, with the algorithm's gamma).
     The tail value V'(s_L) is SAC's soft next value: min of the target critics at a ~ pi(s_L) minus
     the entropy term. The MC return itself has no entropy bonus, as in the MCAC paper. Everything else
-    is SB3's SAC, and the model saves and loads as one (``MCACSAC.load("model.zip")``).
+    is SB3's SAC (the update of :class:`~wayex.algorithms.sac_loop.CriticTargetSAC`), and the model
+    saves and loads as one (``MCACSAC.load("model.zip")``).
 
     :param policy: as SAC.
     :param env: as SAC.
@@ -285,72 +265,19 @@ class MCACSAC(SAC):
         require_mc_return_buffer(kwargs, owner="MCACSAC")
         super().__init__(policy, env, **kwargs)
 
-    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-        self.policy.set_training_mode(True)
-        optimizers = [self.actor.optimizer, self.critic.optimizer]
-        if self.ent_coef_optimizer is not None:
-            optimizers += [self.ent_coef_optimizer]
-        self._update_learning_rate(optimizers)
+    def _critic_target(self, replay_data: Any, ent_coef: th.Tensor, update: int, stats: dict[str, list[float]]) -> th.Tensor:
+        next_values, tail_values = next_and_tail_values(self.actor, self.critic_target, replay_data, ent_coef)
+        bellman = replay_data.rewards + (1 - replay_data.dones) * self.gamma * next_values
+        target_q_values = mcac_target(
+            bellman, replay_data.mc_returns, replay_data.tail_discounts, tail_values, replay_data.mc_valid
+        )
+        stats["mcac/mc_valid_fraction"].append(replay_data.mc_valid.mean().item())
+        stats["mcac/mc_active_fraction"].append((target_q_values > bellman).float().mean().item())
+        return target_q_values
 
-        ent_coef_losses, ent_coefs, actor_losses, critic_losses = [], [], [], []
-        mc_valid_fractions, mc_active_fractions = [], []
-        for gradient_step in range(gradient_steps):
-            replay_data: MCReturnReplayBufferSamples = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[assignment,union-attr]
-            if self.use_sde:
-                self.actor.reset_noise()
+    def _new_train_stats(self) -> dict[str, list[float]]:
+        return {"mcac/mc_valid_fraction": [], "mcac/mc_active_fraction": []}
 
-            actions_pi, log_prob = self.actor.action_log_prob(replay_data.observations)
-            log_prob = log_prob.reshape(-1, 1)
-
-            ent_coef_loss = None
-            if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
-                ent_coef = th.exp(self.log_ent_coef.detach())
-                assert isinstance(self.target_entropy, float)
-                ent_coef_loss = -(self.log_ent_coef * (log_prob + self.target_entropy).detach()).mean()
-                ent_coef_losses.append(ent_coef_loss.item())
-            else:
-                ent_coef = self.ent_coef_tensor
-            ent_coefs.append(ent_coef.item())
-            if ent_coef_loss is not None and self.ent_coef_optimizer is not None:
-                self.ent_coef_optimizer.zero_grad()
-                ent_coef_loss.backward()
-                self.ent_coef_optimizer.step()
-
-            with th.no_grad():
-                next_values, tail_values = next_and_tail_values(self.actor, self.critic_target, replay_data, ent_coef)
-                bellman = replay_data.rewards + (1 - replay_data.dones) * self.gamma * next_values
-                target_q_values = mcac_target(
-                    bellman, replay_data.mc_returns, replay_data.tail_discounts, tail_values, replay_data.mc_valid
-                )
-                mc_valid_fractions.append(replay_data.mc_valid.mean().item())
-                mc_active_fractions.append((target_q_values > bellman).float().mean().item())
-
-            current_q_values = self.critic(replay_data.observations, replay_data.actions)
-            critic_loss = 0.5 * sum(F.mse_loss(current_q, target_q_values) for current_q in current_q_values)
-            assert isinstance(critic_loss, th.Tensor)
-            critic_losses.append(critic_loss.item())
-            self.critic.optimizer.zero_grad()
-            critic_loss.backward()
-            self.critic.optimizer.step()
-
-            q_values_pi = th.cat(self.critic(replay_data.observations, actions_pi), dim=1)
-            min_qf_pi, _ = th.min(q_values_pi, dim=1, keepdim=True)
-            actor_loss = (ent_coef * log_prob - min_qf_pi).mean()
-            actor_losses.append(actor_loss.item())
-            self.actor.optimizer.zero_grad()
-            actor_loss.backward()
-            self.actor.optimizer.step()
-
-            if gradient_step % self.target_update_interval == 0:
-                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
-                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
-
-        self._n_updates += gradient_steps
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/ent_coef", np.mean(ent_coefs))
-        self.logger.record("train/actor_loss", np.mean(actor_losses))
-        self.logger.record("train/critic_loss", np.mean(critic_losses))
-        self.logger.record("mcac/mc_valid_fraction", np.mean(mc_valid_fractions))
-        self.logger.record("mcac/mc_active_fraction", np.mean(mc_active_fractions))
-        if ent_coef_losses:
-            self.logger.record("train/ent_coef_loss", np.mean(ent_coef_losses))
+    def _record_train_stats(self, stats: dict[str, list[float]]) -> None:
+        for key, values in stats.items():
+            self.logger.record(key, np.mean(values))

@@ -8,6 +8,7 @@ from sb3_contrib import TQC
 from sb3_contrib.common.utils import quantile_huber_loss
 from stable_baselines3.common.utils import polyak_update
 
+from wayex.algorithms.sac_loop import entropy_coefficient_step
 from wayex.algorithms.wayex_base import WayExMixin, WayExTrainStats
 
 
@@ -60,18 +61,10 @@ class WayExTQC(WayExMixin, TQC):
             actions_pi, log_prob = self.actor.action_log_prob(replay_data.observations)
             log_prob = log_prob.reshape(-1, 1)
 
-            ent_coef_loss = None
-            if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
-                ent_coef = th.exp(self.log_ent_coef.detach())
-                ent_coef_loss = -(self.log_ent_coef * (log_prob + self.target_entropy).detach()).mean()  # type: ignore[operator]
-                ent_coef_losses.append(ent_coef_loss.item())
-            else:
-                ent_coef = self.ent_coef_tensor
+            ent_coef, ent_coef_loss = entropy_coefficient_step(self, log_prob)
+            if ent_coef_loss is not None:
+                ent_coef_losses.append(ent_coef_loss)
             ent_coefs.append(ent_coef.item())
-            if ent_coef_loss is not None and self.ent_coef_optimizer is not None:
-                self.ent_coef_optimizer.zero_grad()
-                ent_coef_loss.backward()
-                self.ent_coef_optimizer.step()
 
             with th.no_grad():
                 next_values = self._next_values(replay_data.next_observations, ent_coef)

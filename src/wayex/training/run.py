@@ -76,11 +76,6 @@ def resolve_demos(config: TrainConfig) -> tuple[Demonstration, list[Demonstratio
     return demo, demos[:wanted]
 
 
-def resolve_demo(config: TrainConfig) -> Demonstration:
-    """The demonstration that gives a run its start/goal (and WayEx its waypoints)."""
-    return resolve_demos(config)[0]
-
-
 def build_rewarder(config: TrainConfig, demo: Demonstration) -> WaypointRewarder:
     """The waypoint rewarder of a run."""
     spec = get_task(config.task).spec

@@ -1,0 +1,127 @@
+"""SB3's SAC update with its critic target as a method, so that variants override only the target.
+
+SB3 forms the target inside ``SAC.train()``; WayEx and MCAC change nothing else. Rather than each
+copying the whole loop, both subclass :class:`CriticTargetSAC` and override
+:meth:`~CriticTargetSAC._critic_target` (plus the hooks for what they log).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3 import SAC
+from stable_baselines3.common.utils import polyak_update
+from torch.nn import functional as F
+
+
+def entropy_coefficient_step(model: Any, log_prob: th.Tensor) -> tuple[th.Tensor, float | None]:
+    """SAC's (and TQC's) entropy coefficient for this update, tuned one step where it is learnt.
+
+    :param model: an SB3 SAC or TQC model.
+    :param log_prob: log pi(a|s) of the batch's fresh actions, shape (B, 1).
+    :return: the coefficient to use in this update, and the coefficient's loss (None if it is fixed).
+    """
+    if model.ent_coef_optimizer is None or model.log_ent_coef is None:
+        return model.ent_coef_tensor, None
+    ent_coef = th.exp(model.log_ent_coef.detach())
+    # SAC stores target_entropy as a float, TQC as a numpy scalar: both broadcast
+    ent_coef_loss = -(model.log_ent_coef * (log_prob + model.target_entropy).detach()).mean()
+    model.ent_coef_optimizer.zero_grad()
+    ent_coef_loss.backward()
+    model.ent_coef_optimizer.step()
+    return ent_coef, ent_coef_loss.item()
+
+
+class CriticTargetSAC(SAC):
+    """SB3's SAC, with ``train()`` split at the critic target.
+
+    Unchanged, it computes what SB3's SAC computes (tested to identical parameters). Subclasses
+    override :meth:`_critic_target`, and where they log more, :meth:`_new_train_stats`,
+    :meth:`_observe_critic` and :meth:`_record_train_stats`. Takes SAC's arguments.
+    """
+
+    def _sample_replay(self, batch_size: int) -> Any:
+        """One batch from the replay buffer."""
+        return self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+
+    def _critic_target(self, replay_data: Any, ent_coef: th.Tensor, update: int, stats: Any) -> th.Tensor:
+        """SAC's target ``r + gamma (1 - d) (min_i Q'_i(s', a') - alpha log pi(a'|s'))``, under no_grad.
+
+        :param replay_data: the batch.
+        :param ent_coef: this update's entropy coefficient.
+        :param update: the index of this gradient update since training began.
+        :param stats: what :meth:`_new_train_stats` returned for this ``train()`` call.
+        """
+        discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
+        next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
+        next_q_values = th.cat(self.critic_target(replay_data.next_observations, next_actions), dim=1)
+        next_q_values, _ = th.min(next_q_values, dim=1, keepdim=True)
+        next_q_values = next_q_values - ent_coef * next_log_prob.reshape(-1, 1)
+        return replay_data.rewards + (1 - replay_data.dones) * discounts * next_q_values
+
+    def _new_train_stats(self) -> Any:
+        """Per-``train()`` state for what a subclass logs (None: nothing)."""
+        return None
+
+    def _observe_critic(self, current_q_values: tuple[th.Tensor, ...], stats: Any) -> None:
+        """See the critics' estimates for the batch's own actions (to log them)."""
+
+    def _record_train_stats(self, stats: Any) -> None:
+        """Write a subclass's statistics of this ``train()`` call to the logger."""
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        self.policy.set_training_mode(True)
+        optimizers = [self.actor.optimizer, self.critic.optimizer]
+        if self.ent_coef_optimizer is not None:
+            optimizers += [self.ent_coef_optimizer]
+        self._update_learning_rate(optimizers)
+
+        ent_coef_losses, ent_coefs, actor_losses, critic_losses = [], [], [], []
+        stats = self._new_train_stats()
+        for gradient_step in range(gradient_steps):
+            replay_data = self._sample_replay(batch_size)
+            if self.use_sde:
+                self.actor.reset_noise()
+
+            actions_pi, log_prob = self.actor.action_log_prob(replay_data.observations)
+            log_prob = log_prob.reshape(-1, 1)
+            ent_coef, ent_coef_loss = entropy_coefficient_step(self, log_prob)
+            if ent_coef_loss is not None:
+                ent_coef_losses.append(ent_coef_loss)
+            ent_coefs.append(ent_coef.item())
+
+            with th.no_grad():
+                target_q_values = self._critic_target(replay_data, ent_coef, self._n_updates + gradient_step, stats)
+
+            current_q_values = self.critic(replay_data.observations, replay_data.actions)
+            self._observe_critic(current_q_values, stats)
+            critic_loss = 0.5 * sum(F.mse_loss(current_q, target_q_values) for current_q in current_q_values)
+            assert isinstance(critic_loss, th.Tensor)
+            critic_losses.append(critic_loss.item())
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+
+            q_values_pi = th.cat(self.critic(replay_data.observations, actions_pi), dim=1)
+            min_qf_pi, _ = th.min(q_values_pi, dim=1, keepdim=True)
+            actor_loss = (ent_coef * log_prob - min_qf_pi).mean()
+            actor_losses.append(actor_loss.item())
+            self.actor.optimizer.zero_grad()
+            actor_loss.backward()
+            self.actor.optimizer.step()
+
+            if gradient_step % self.target_update_interval == 0:
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+                # running statistics are copied, not averaged (SB3 issue #996)
+                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+
+        self._n_updates += gradient_steps
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/ent_coef", np.mean(ent_coefs))
+        self.logger.record("train/actor_loss", np.mean(actor_losses))
+        self.logger.record("train/critic_loss", np.mean(critic_losses))
+        self._record_train_stats(stats)
+        if ent_coef_losses:
+            self.logger.record("train/ent_coef_loss", np.mean(ent_coef_losses))
