@@ -131,7 +131,7 @@ def train(config: TrainConfig) -> RunResult:
         th.set_num_threads(config.torch_threads)
     write_yaml_atomic(run_dir / CONFIG_FILE, config.to_dict())
     # the demo that gives the start/goal comes first: load_run reads demonstration 0
-    save_demos(run_dir / DEMO_FILE, [demo] + [d for i, d in enumerate(demos) if d is not demo])
+    save_demos(run_dir / DEMO_FILE, [demo] + [d for d in demos if d is not demo])
 
     train_env.set_placement("demo", demo.placement)
     rewarder: WaypointRewarder | None = None
