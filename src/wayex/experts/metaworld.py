@@ -10,6 +10,8 @@ from wayex.errors import TaskError
 from wayex.tasks.base import TaskEnv
 from wayex.tasks.metaworld import policy_class_name
 
+SOURCE = "metaworld-scripted-policy"
+
 
 def scripted_policy(env: TaskEnv) -> Callable[[np.ndarray], np.ndarray]:
     """Meta-World's scripted policy for the env's task, as ``obs -> action``.

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import warnings
 from collections.abc import Callable
 
@@ -14,13 +15,20 @@ from wayex.tasks.base import TaskEnv
 
 
 def expert_for(env: TaskEnv) -> tuple[Callable[[np.ndarray], np.ndarray], str]:
-    """The scripted expert of a task env and its provenance label."""
-    family = env.spec_.family
-    if family == "metaworld":
-        from wayex.experts.metaworld import scripted_policy
+    """The scripted expert of a task env and its provenance label.
 
-        return scripted_policy(env), "metaworld-scripted-policy"
-    raise TaskError(f"no scripted expert for task family {family!r}")
+    Each family's module ``wayex.experts.<family>`` provides ``scripted_policy(env) -> obs -> action``
+    and ``SOURCE`` (the label stored in the demo). A policy with a ``reset()`` method is reset at
+    the start of every episode (scripted controllers that keep a phase).
+    """
+    family = env.spec_.family
+    try:
+        module = importlib.import_module(f"wayex.experts.{family}")
+    except ModuleNotFoundError as error:
+        if error.name != f"wayex.experts.{family}":
+            raise
+        raise TaskError(f"no scripted expert for task family {family!r}") from None
+    return module.scripted_policy(env), module.SOURCE
 
 
 def rollout(env: TaskEnv, policy: Callable[[np.ndarray], np.ndarray], seed: int) -> tuple[Demonstration, bool]:
@@ -30,6 +38,8 @@ def rollout(env: TaskEnv, policy: Callable[[np.ndarray], np.ndarray], seed: int)
     """
     env.set_placement("uniform")
     obs, info = env.reset(seed=seed)
+    if hasattr(policy, "reset"):
+        policy.reset()
     placement = env.current_placement
     observations, features, actions = [obs.astype(np.float64)], [info["features"].copy()], []
     success = False

@@ -74,6 +74,17 @@ class TaskSpec:
         return len(self.feature_names)
 
 
+@dataclass(frozen=True)
+class TaskEntry:
+    """A registered task: its spec and how to build its env (a family module's contribution)."""
+
+    spec: TaskSpec
+    make_env: Callable[..., "TaskEnv"]
+    """``make_env(*, seed=None) -> TaskEnv``; imports the simulator only when called."""
+    features: Callable[[np.ndarray], np.ndarray]
+    """Flat observation -> the relative state features (K,)."""
+
+
 class TaskEnv(gym.Env, abc.ABC):
     """A Gymnasium env with the sparse reward, ``is_success`` and controllable placement.
 

@@ -8,7 +8,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from wayex.tasks.base import GoalLayout, TaskEnv, TaskSpec
+from wayex.tasks.base import GoalLayout, TaskEntry, TaskEnv, TaskSpec
 
 HAND = slice(0, 3)
 GRIPPER = 3
@@ -138,3 +138,15 @@ class MetaWorldTaskEnv(TaskEnv):
 def door_open_features(obs: np.ndarray) -> np.ndarray:
     """hand - handle (3), handle - goal (3), gripper opening (1)."""
     return np.concatenate([obs[HAND] - obs[FIRST_OBJECT], obs[FIRST_OBJECT] - obs[GOAL], obs[GRIPPER : GRIPPER + 1]])
+
+
+def _entry(spec: TaskSpec, features: Any) -> TaskEntry:
+    def make_env(*, seed: int | None = None) -> TaskEnv:
+        return MetaWorldTaskEnv(spec=spec, features_fn=features, seed=seed)
+
+    return TaskEntry(spec=spec, make_env=make_env, features=features)
+
+
+def task_entries() -> dict[str, TaskEntry]:
+    """The paper's Meta-World tasks."""
+    return {"door-open": _entry(door_open_spec(), door_open_features)}

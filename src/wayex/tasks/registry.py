@@ -1,53 +1,68 @@
-"""Task ids -> specs and env factories. One place for every task wayex knows."""
+"""Task ids -> specs and env factories, gathered from one module per simulator family.
+
+A family module (``wayex.tasks.metaworld``, ``wayex.tasks.fetch``, ``wayex.tasks.robosuite``)
+provides ``task_entries() -> dict[str, TaskEntry]`` (the named tasks, built without importing
+the simulator) and may provide ``resolve(task_id) -> TaskEntry | None`` for ids it builds on
+demand (``metaworld/<env-name>``). Its scripted demo source lives in ``wayex.experts.<family>``.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
-
-import numpy as np
+import importlib
+from functools import cache
+from types import ModuleType
 
 from wayex.errors import TaskError
-from wayex.tasks.base import TaskEnv, TaskSpec
-from wayex.tasks import metaworld as mw
+from wayex.tasks.base import TaskEntry, TaskEnv
+
+FAMILY_MODULES: tuple[str, ...] = ("wayex.tasks.metaworld", "wayex.tasks.fetch", "wayex.tasks.robosuite")
 
 
-@dataclass(frozen=True)
-class TaskEntry:
-    """A registered task: its spec and how to build its env."""
-
-    spec: TaskSpec
-    make_env: Callable[..., TaskEnv]
-    features: Callable[[np.ndarray], np.ndarray]
-
-
-def _metaworld_entry(spec: TaskSpec, features: Callable[[np.ndarray], np.ndarray]) -> TaskEntry:
-    def make_env(*, seed: int | None = None) -> TaskEnv:
-        return mw.MetaWorldTaskEnv(spec=spec, features_fn=features, seed=seed)
-
-    return TaskEntry(spec=spec, make_env=make_env, features=features)
+def _families() -> list[ModuleType]:
+    modules = []
+    for name in FAMILY_MODULES:
+        try:
+            modules.append(importlib.import_module(name))
+        except ModuleNotFoundError as error:
+            if error.name != name:  # the family module exists but fails to import: say so
+                raise
+    return modules
 
 
-_TASKS: dict[str, TaskEntry] = {
-    "door-open": _metaworld_entry(mw.door_open_spec(), mw.door_open_features),
-}
+@cache
+def _named_tasks() -> dict[str, TaskEntry]:
+    tasks: dict[str, TaskEntry] = {}
+    for module in _families():
+        for task_id, entry in module.task_entries().items():
+            if task_id in tasks:
+                raise RuntimeError(f"task id {task_id!r} is registered twice ({module.__name__})")
+            tasks[task_id] = entry
+    return tasks
 
 
 def task_ids() -> list[str]:
-    """Every registered task id, sorted."""
-    return sorted(_TASKS)
+    """The named tasks (the paper's six), sorted."""
+    return sorted(_named_tasks())
 
 
 def get_task(task_id: str) -> TaskEntry:
     """Look a task up by id.
 
-    :param task_id: e.g. ``door-open``.
+    :param task_id: e.g. ``door-open`` or ``metaworld/door-open-v3``.
     :raises TaskError: for an unknown id, listing the known ones.
     """
-    try:
-        return _TASKS[task_id]
-    except KeyError:
-        raise TaskError(f"unknown task {task_id!r}; known tasks: {', '.join(task_ids())} (see `wayex tasks`)") from None
+    named = _named_tasks()
+    if task_id in named:
+        return named[task_id]
+    for module in _families():
+        resolve = getattr(module, "resolve", None)
+        entry = resolve(task_id) if resolve is not None else None
+        if entry is not None:
+            return entry
+    raise TaskError(
+        f"unknown task {task_id!r}; known tasks: {', '.join(task_ids())}, or metaworld/<env-name> "
+        "(see `wayex tasks --all`)"
+    )
 
 
 def make_env(task_id: str, *, seed: int | None = None) -> TaskEnv:
