@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Creates .venv and installs wayex with its test extras. torch is pinned first to the CPU build
+# Creates .venv and installs wayex with every extra (all tasks, Minari, Ray, reports) and the tests. torch is pinned first to the CPU build
 # that pip finds on this machine's disk; an unpinned torch would pull a multi-GB CUDA build.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -10,4 +10,4 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet "torch==2.13.0"
-.venv/bin/python -m pip install --quiet -e ".[test]"
+.venv/bin/python -m pip install --quiet -e ".[all,test]"

@@ -197,3 +197,17 @@ def test_near_value_slope_falls_off_with_box_widths(point_demo_states):
     assert one_width_out.value == pytest.approx(rewarder.values[4] - 2.0)
     assert far.value == pytest.approx(rewarder.far_value)
     assert make(point_demo_states).score(np.array([0.4, 0.04]))[0].value == pytest.approx(rewarder.far_value)
+
+
+def test_inside_value_slope_points_at_the_waypoint_and_keeps_the_box_edge(point_demo_states):
+    rewarder = make(point_demo_states, inside_value_slope=0.3)
+    at_waypoint = rewarder.score(np.array([0.4, 0.0]))[0]
+    half_way = rewarder.score(np.array([0.4, 0.01]))[0]  # 0.01 of a 0.02 box on one of 2 features
+    corner = rewarder.score(np.array([0.42, 0.02]))[0]  # on the box's corner: rho = 1
+    outside = rewarder.score(np.array([0.4, 0.03]))[0]
+    assert at_waypoint.value == pytest.approx(rewarder.values[4])
+    assert half_way.value == pytest.approx(rewarder.values[4] - 0.3 * np.sqrt(0.5**2 / 2))
+    assert corner.proximal and corner.value == pytest.approx(rewarder.values[4] - 0.3)
+    assert not outside.proximal and outside.value == pytest.approx(rewarder.far_value)  # outside: Eq. 3 unchanged
+    with pytest.raises(ValueError, match="inside_value_slope"):
+        WaypointRewardConfig(inside_value_slope=-1.0)

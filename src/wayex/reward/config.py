@@ -62,12 +62,22 @@ class WaypointRewardConfig:
     ``max(far_value, r(t) - near_value_slope * e)`` instead of the far value, so that the value
     falls off with the distance from the demo rather than in one cliff."""
 
+    inside_value_slope: float = 0.0
+    """Not in the paper (0, the default, is Eq. 3: the value is flat inside a box). A proximal
+    state scores ``r(t) - inside_value_slope * rho``, where ``rho`` in [0, 1] is its RMS offset
+    from waypoint t in box half-widths, so that inside the box the value still points at the
+    demo's own state. Motivation: on door-open the agent reaches the contact waypoints at
+    box-accepted poses from which the door cannot be opened (4 cm past the handle, or on its
+    side) and the flat value does not tell them apart (docs/results.md). Keep it below the step
+    between neighbouring waypoint values (about gamma^(T-t)) so that the order of waypoints wins."""
+
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma < 1.0:
             raise ValueError(f"gamma must be in (0, 1), got {self.gamma}")
         if self.max_episode_steps < 1:
             raise ValueError(f"max_episode_steps (l_max) must be >= 1, got {self.max_episode_steps}")
-        for name in ("initial_threshold", "threshold_growth", "threshold_step_multiplier", "near_value_slope"):
+        for name in ("initial_threshold", "threshold_growth", "threshold_step_multiplier", "near_value_slope",
+                     "inside_value_slope"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value}")

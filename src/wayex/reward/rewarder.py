@@ -161,6 +161,10 @@ class WaypointRewarder:
         widths = self.thresholds[idx]
         prox = np.all(offsets <= widths, axis=1)
         vals = np.where(prox, self.values[idx], self.far_value)
+        inside = self.config.inside_value_slope
+        if inside > 0.0:
+            rho = np.sqrt(np.mean(np.square(offsets / widths), axis=1))
+            vals = np.where(prox, vals - inside * rho, vals)
         slope = self.config.near_value_slope
         if slope > 0.0:
             excess = np.max((offsets - widths) / widths, axis=1)

@@ -89,6 +89,7 @@ def build_rewarder(config: TrainConfig, demo: Demonstration) -> WaypointRewarder
         growth_window=config.growth_window,
         max_threshold_growth=config.max_threshold_growth,
         near_value_slope=config.near_value_slope,
+        inside_value_slope=config.inside_value_slope,
     )
     return WaypointRewarder(demo_features=demo.states, config=reward_config, feature_scale=np.array(spec.feature_scale))
 
