@@ -26,8 +26,8 @@ def test_round_trip_several_demos(tmp_path):
 
 def test_from_states_checks_a_registered_task():
     with pytest.raises(DemoError, match="door-open.*7 features"):
-        Demonstration.from_states(np.zeros((5, 3)), task_id="door-open")
-    ok = Demonstration.from_states(np.zeros((5, 7)), task_id="door-open")
+        Demonstration.from_states(np.zeros((5, 3)), task="door-open")
+    ok = Demonstration.from_states(np.zeros((5, 7)), task="door-open")
     assert ok.feature_names[0] == "hand_minus_handle_x"
 
 
@@ -127,3 +127,47 @@ def test_failed_save_keeps_the_old_file(tmp_path, monkeypatch):
         save_demos(path, [demo(np.zeros((5, 3)))])
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["d.npz"]
+
+
+def test_from_states_builds_a_demo_that_survives_a_file(tmp_path):
+    states = np.linspace(0.0, 1.0, 35).reshape(5, 7)
+    made = Demonstration.from_states(states, task="door-open", placement=[0.0, 0.9, 0.15], actions=np.ones((4, 4)), seed=7)
+    assert made.task_id == "door-open" and made.source == "user" and made.seed == 7 and made.success
+    assert made.feature_names[-1] == "gripper_opening" and made.states.dtype == np.float64
+    save_demos(tmp_path / "mine.npz", [made])
+    (loaded,) = load_demos(tmp_path / "mine.npz", task_id="door-open", feature_names=made.feature_names)
+    np.testing.assert_array_equal(loaded.states, states)
+    np.testing.assert_array_equal(loaded.placement, [0.0, 0.9, 0.15])
+    assert loaded.actions.shape == (4, 4) and loaded.seed == 7 and loaded.source == "user"
+
+
+def test_from_states_of_an_unregistered_task_takes_names_as_given():
+    assert Demonstration.from_states([[0.0, 1.0], [1.0, 2.0]], task="my-env").feature_names == ("f0", "f1")
+    named = Demonstration.from_states(np.zeros((2, 2)), task="my-env", feature_names=("dx", "dy"), source="lab")
+    assert named.feature_names == ("dx", "dy") and named.source == "lab"
+    with pytest.raises(DemoError, match="2 feature columns but 3 feature names"):
+        Demonstration.from_states(np.zeros((2, 2)), task="my-env", feature_names=("a", "b", "c"))
+
+
+@pytest.mark.parametrize(
+    "states, kwargs, message",
+    [
+        (np.zeros(7), {}, "rank 1"),
+        (np.zeros((2, 3, 7)), {}, "rank 3"),
+        (np.zeros((1, 7)), {}, "at least 2 states"),
+        ([[0.0] * 7, [0.0] * 6], {}, "numeric array of shape"),
+        ([["a"] * 7, ["b"] * 7], {}, "numeric array of shape"),
+        (np.array([[0.0] * 6 + [np.nan], [0.0] * 7]), {}, "NaN or inf \\(first at row 0\\)"),
+        (np.array([[0.0] * 7, [0.0] * 6 + [np.inf]]), {}, "NaN or inf \\(first at row 1\\)"),
+        (np.zeros((3, 6)), {}, "'door-open' has 7 features \\(hand_minus_handle_x.*the states have 6 columns"),
+        (np.zeros((3, 7)), {"feature_names": tuple("abcdefg")}, "names its features hand_minus_handle_x"),
+        (np.zeros((3, 7)), {"placement": np.zeros(2)}, "placement of 3 entries \\(door_x, door_y, door_z\\), got 2"),
+        (np.zeros((3, 7)), {"placement": [0.0, np.nan, 0.0]}, "placement contain NaN"),
+        (np.zeros((3, 7)), {"actions": np.zeros((3, 4))}, "actions must have shape \\(T=2, A\\)"),
+        (np.zeros((3, 7)), {"seed": -1}, "seed must be an int >= 0"),
+        (np.zeros((3, 7)), {"seed": 1.5}, "seed must be an int >= 0"),
+    ],
+)
+def test_from_states_rejects_bad_input(states, kwargs, message):
+    with pytest.raises(DemoError, match=message):
+        Demonstration.from_states(states, task="door-open", **kwargs)

@@ -23,14 +23,28 @@ import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from wayex.errors import DemoError
+from wayex.errors import DemoError, TaskError
 from wayex.io import write_bytes_atomic
+
+if TYPE_CHECKING:
+    from wayex.tasks.base import TaskSpec
 
 FORMAT_VERSION = 1
 _REQUIRED_KEYS = ("states", "lengths", "placements", "seeds", "successes", "meta")
+
+
+def _registered_spec(task_id: str) -> TaskSpec | None:
+    """The spec of a registered task, or None for an id no family knows (a user's own env)."""
+    from wayex.tasks import get_task  # late: the registry imports every simulator family's module
+
+    try:
+        return get_task(task_id).spec
+    except TaskError:
+        return None
 
 
 def _check_finite(name: str, array: np.ndarray | None, where: str) -> None:
@@ -44,7 +58,7 @@ class Demonstration:
     """One demonstration: states s*_0..s*_T of relative features, with provenance.
 
     >>> import numpy as np
-    >>> demo = Demonstration.from_states(np.zeros((3, 2)), task_id="toy", feature_names=("a", "b"))
+    >>> demo = Demonstration(states=np.zeros((3, 2)), feature_names=("a", "b"), task_id="toy")
     >>> demo.num_states, demo.num_features
     (3, 2)
     """
@@ -102,38 +116,74 @@ class Demonstration:
         cls,
         states: np.ndarray,
         *,
-        task_id: str,
-        feature_names: Sequence[str] | None = None,
+        task: str,
         placement: np.ndarray | None = None,
+        actions: np.ndarray | None = None,
+        seed: int | None = None,
         source: str = "user",
+        feature_names: Sequence[str] | None = None,
     ) -> Demonstration:
-        """A demonstration from a user's own array of states.
+        """A demonstration from a user's own array of relative feature states.
 
-        :param states: (T + 1, K) relative features.
-        :param task_id: the task they belong to; if it is registered, K and the feature names are
-            checked against it (and taken from it when ``feature_names`` is None).
-        :param feature_names: K names (default: the task's, or ``f0..fK-1``).
-        :param placement: the episode's start/goal placement vector, if known.
+        The checks are those :func:`load_demos` makes on a file, so an array that passes here also
+        survives a save and load. For a registered task the width, feature names and placement
+        length are the task's; an unregistered id (a user's own env) is taken as given.
+
+        >>> import numpy as np
+        >>> demo = Demonstration.from_states(np.zeros((3, 7)), task="door-open")
+        >>> demo.num_states, demo.feature_names[0], demo.source
+        (3, 'hand_minus_handle_x', 'user')
+        >>> Demonstration.from_states(np.zeros((3, 2)), task="door-open")  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        wayex.errors.DemoError: task 'door-open' has 7 features (hand_minus_handle_x, ...), the states have 2 columns: ...
+
+        :param states: (T + 1, K) relative features, T >= 1, all finite.
+        :param task: the task they belong to (``wayex tasks``).
+        :param placement: the episode's start/goal placement vector, if known (training from the
+            demo's start/goal needs it).
+        :param actions: (T, A) actions, if known (only the baselines read them).
+        :param seed: the seed of the episode, if known (an int >= 0).
         :param source: provenance label.
+        :param feature_names: K names, for an unregistered task only (default ``f0..fK-1``); a
+            registered task's names are its own.
+        :raises DemoError: saying what does not fit and how to fix it.
         """
-        array = np.asarray(states, dtype=np.float64)
-        names = tuple(feature_names) if feature_names is not None else None
+        where = f"states for task {task!r}"
         try:
-            from wayex.tasks import get_task
-
-            spec = get_task(task_id).spec
-        except Exception:  # an unregistered task (tests, a user's own env): no checks to make
-            spec = None
+            array = np.asarray(states, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise DemoError(f"{where}: states must be a numeric array of shape (T+1, K): {exc}") from None
+        if array.ndim != 2:
+            raise DemoError(f"{where}: states must have shape (T+1, K), got rank {array.ndim} with shape {array.shape}")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise DemoError(f"{where}: seed must be an int >= 0 or None, got {seed!r}")
+        spec = _registered_spec(task)
         if spec is not None:
-            if array.ndim == 2 and array.shape[1] != spec.num_features:
+            if array.shape[1] != spec.num_features:
                 raise DemoError(
-                    f"task {task_id!r} has {spec.num_features} features ({', '.join(spec.feature_names)}), "
-                    f"the states have {array.shape[1]} columns"
+                    f"task {task!r} has {spec.num_features} features ({', '.join(spec.feature_names)}), "
+                    f"the states have {array.shape[1]} columns: give one column per feature, in that order"
                 )
-            names = names or spec.feature_names
-        if names is None:
-            names = tuple(f"f{i}" for i in range(array.shape[1] if array.ndim == 2 else 0))
-        return cls(states=array, feature_names=names, task_id=task_id, placement=placement, source=source)
+            if feature_names is not None and tuple(feature_names) != spec.feature_names:
+                raise DemoError(f"task {task!r} names its features {', '.join(spec.feature_names)}; leave feature_names out")
+            names = spec.feature_names
+            if placement is not None and np.size(placement) != len(spec.placement_names):
+                raise DemoError(
+                    f"task {task!r} has a placement of {len(spec.placement_names)} entries "
+                    f"({', '.join(spec.placement_names)}), got {np.size(placement)}"
+                )
+        else:
+            names = tuple(feature_names) if feature_names is not None else tuple(f"f{i}" for i in range(array.shape[1]))
+        return cls(
+            states=array,
+            feature_names=names,
+            task_id=task,
+            placement=placement,
+            actions=actions,
+            seed=None if seed is None else int(seed),
+            source=source,
+        )
 
     @property
     def num_states(self) -> int:
