@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import importlib
+import json
 import warnings
 from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -18,7 +21,8 @@ def expert_for(env: TaskEnv) -> tuple[Callable[[np.ndarray], np.ndarray], str]:
     """The scripted expert of a task env and its provenance label.
 
     Each family's module ``wayex.experts.<family>`` provides ``scripted_policy(env) -> obs -> action``
-    and ``SOURCE`` (the label stored in the demo). A policy with a ``reset()`` method is reset at
+    and ``SOURCE`` (the label stored in the demo), or ``source_for(env)`` where the label depends on
+    the task. A policy with a ``reset()`` method is reset at
     the start of every episode (scripted controllers that keep a phase).
     """
     family = env.spec_.family
@@ -28,7 +32,8 @@ def expert_for(env: TaskEnv) -> tuple[Callable[[np.ndarray], np.ndarray], str]:
         if error.name != f"wayex.experts.{family}":
             raise
         raise TaskError(f"no scripted expert for task family {family!r}") from None
-    return module.scripted_policy(env), module.SOURCE
+    source_for = getattr(module, "source_for", None)
+    return module.scripted_policy(env), (source_for(env) if source_for is not None else module.SOURCE)
 
 
 def rollout(env: TaskEnv, policy: Callable[[np.ndarray], np.ndarray], seed: int) -> tuple[Demonstration, bool]:
@@ -98,3 +103,46 @@ def record_demos(task_id: str, *, episodes: int = 1, seed: int = 0, max_attempts
     if len(demos) < episodes:
         raise TaskError(f"the scripted expert of {task_id!r} succeeded in {len(demos)} of {attempts} episodes; asked for {episodes}")
     return demos
+
+
+EXPERT_SUCCESS_FILE = Path(__file__).resolve().parents[1] / "tasks" / "expert_success.json"
+"""Measured success rates of the scripted experts (``python benchmarks/expert_success.py`` writes it)."""
+EXPERT_FAILED_BELOW = 0.5
+"""``wayex tasks`` lists an expert that succeeds less often than this (or that raised) as failed."""
+
+
+def measure_expert(task_id: str, *, episodes: int = 50, seed: int = 0) -> float:
+    """The scripted expert's success rate on a task, over the task's random start/goal distribution.
+
+    Episode i uses placement seed ``seed + i``, as :func:`record_demos` does, so the rate is the
+    share of the placements that recording would turn into demonstrations.
+
+    :param task_id: a registered task id.
+    :param episodes: how many episodes to run (>= 1).
+    :param seed: the first placement seed.
+    :return: the fraction of episodes that reached success within the episode length.
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    env = get_task(task_id).make_env(seed=seed)
+    policy, _ = expert_for(env)
+    successes = 0
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Constant\\(s\\) may be too high")
+            for i in range(episodes):
+                successes += rollout(env, policy, seed + i)[1]
+    finally:
+        env.close()
+    return successes / episodes
+
+
+def load_expert_success(path: str | Path | None = None) -> dict[str, dict[str, Any]]:
+    """The measured expert success rates, ``{task_id: {"success_rate", "episodes", "measured", ...}}``.
+
+    :param path: the JSON file (default: :data:`EXPERT_SUCCESS_FILE`); a missing file reads as {}.
+    """
+    target = Path(path) if path is not None else EXPERT_SUCCESS_FILE
+    if not target.is_file():
+        return {}
+    return json.loads(target.read_text())
