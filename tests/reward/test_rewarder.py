@@ -211,3 +211,19 @@ def test_inside_value_slope_points_at_the_waypoint_and_keeps_the_box_edge(point_
     assert not outside.proximal and outside.value == pytest.approx(rewarder.far_value)  # outside: Eq. 3 unchanged
     with pytest.raises(ValueError, match="inside_value_slope"):
         WaypointRewardConfig(inside_value_slope=-1.0)
+
+
+@pytest.mark.parametrize("slopes", [{}, {"inside_value_slope": 0.3}, {"near_value_slope": 2.0}])
+def test_compute_scores_one_state_as_the_batched_score_does(rng, slopes):
+    demo = rng.normal(size=(40, 5)) * 0.1
+    config = WaypointRewardConfig(gamma=0.95, max_episode_steps=50, initial_threshold=0.03, **slopes)
+    batched = WaypointRewarder(demo_features=demo, config=config, feature_scale=np.array([1, 1, 1, 1, 0.1]))
+    online = WaypointRewarder(demo_features=demo, config=config, feature_scale=np.array([1, 1, 1, 1, 0.1]))
+    states = demo[rng.integers(0, 40, 300)] + rng.normal(size=(300, 5)) * 0.03
+    for state in states:
+        expected = batched.score(state)[0]
+        got = online.compute(state)
+        assert (got.index, got.proximal) == (expected.index, expected.proximal)
+        assert got.value == pytest.approx(expected.value, abs=1e-12)
+        batched.thresholds = online.thresholds.copy()  # compute may grow them; keep both alike
+    assert any(batched.score(s)[0].proximal for s in states) and not all(batched.score(s)[0].proximal for s in states)

@@ -171,6 +171,25 @@ class WaypointRewarder:
             vals = np.where(prox, vals, np.maximum(self.far_value, self.values[idx] - slope * excess))
         return [WaypointScore(int(i), bool(p), float(v)) for i, p, v in zip(idx, prox, vals)]
 
+    def _score_one(self, x: np.ndarray) -> WaypointScore:
+        """:meth:`score` of one scaled state, in 1-D operations: it runs on every env step, where
+        the batched path's per-call overhead was 13-20 % of a Meta-World step (benchmarks/env_speed.py)."""
+        t = int(np.argmin(self._sq_norms - 2.0 * (self.waypoints @ x)))  # |x|^2 does not change the argmin
+        offsets = np.abs(x - self.waypoints[t])
+        widths = self.thresholds[t]
+        proximal = bool(np.all(offsets <= widths))
+        cfg = self.config
+        if proximal:
+            value = float(self.values[t])
+            if cfg.inside_value_slope > 0.0:
+                value -= cfg.inside_value_slope * float(np.sqrt(np.mean(np.square(offsets / widths))))
+        else:
+            value = self.far_value
+            if cfg.near_value_slope > 0.0:
+                excess = float(np.max((offsets - widths) / widths))
+                value = max(self.far_value, float(self.values[t]) - cfg.near_value_slope * excess)
+        return WaypointScore(t, proximal, value)
+
     def compute(self, features: np.ndarray) -> WaypointScore:
         """Score one state reached online and update the miss counter of its nearest waypoint.
 
@@ -185,7 +204,7 @@ class WaypointRewarder:
         x = np.asarray(features, dtype=np.float64)
         if x.shape != (self.waypoints.shape[1],):
             raise ValueError(f"expected features of shape ({self.waypoints.shape[1]},), got {x.shape}")
-        result = self.score(x)[0]
+        result = self._score_one(x * self.feature_scale)
         t = result.index
         window = self.config.growth_window
         if result.proximal:
