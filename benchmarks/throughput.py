@@ -1,14 +1,19 @@
-"""Benchmark: training throughput of plain SB3 SAC and wayex's WayEx-SAC on door-open.
+"""Benchmark: training throughput of plain SB3 SAC and wayex's WayEx-SAC (reference and fast update) on door-open.
 
-Reports, in one run and on the machine where it runs: the matmul GFLOP/s of the CPU (or GPU), the
-FLOPs of one SAC update, hence the update-rate limit, and the env steps/s (one gradient step per
-env step) of SB3's SAC and of WayEx-SAC, at batch 256 and 2048; plus a breakdown of where a WayEx
-training step spends its time (update, action selection, env step, waypoint reward, buffer add).
-Writes ``throughput.json`` into ``--out``.
+Reports, in one run and on the machine where it runs: the matmul GFLOP/s of the CPU (or GPU), both
+for one big square matmul and at the real shapes of a SAC update (B x 43 @ 43 x 256, B x 256 @
+256 x 256, ... forward and backward), hence two update-rate limits: the big-matmul peak overstates
+what small layers reach. Then the env steps/s (one gradient step per env step) of SB3's SAC, of
+WayEx-SAC with the reference update and with ``fast_update=True``, at batch 256 and 2048, measured
+in interleaved rounds (each algorithm in turn), so that a machine shared with other work slows all
+three alike; plus a breakdown of where a WayEx training step spends its time (update, buffer
+sample, action selection, env step, waypoint reward, buffer add). Writes ``throughput.json`` into
+``--out``.
 
     python benchmarks/throughput.py --steps 1500 --batch-sizes 256 2048
 
-Run it on an otherwise idle machine: the numbers are wall-clock rates.
+Rates are wall-clock: on a busy machine read the ratios between the algorithms, not the absolute
+numbers, and pin ``--threads`` to the cores that are free (spinning threads on busy cores are slow).
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -24,18 +30,21 @@ import torch as th
 
 
 def matmul_gflops(size: int = 1024, repeats: int = 30, device: str = "cpu") -> float:
+    """GFLOP/s of one big square matmul, the best of ``repeats`` (as :func:`shape_gflops` takes the best)."""
     a = th.randn(size, size, device=device)
     b = th.randn(size, size, device=device)
     for _ in range(3):
         a @ b
-    if device == "cuda":
-        th.cuda.synchronize()
-    start = time.perf_counter()
+    best = float("inf")
     for _ in range(repeats):
+        if device == "cuda":
+            th.cuda.synchronize()
+        start = time.perf_counter()
         a @ b
-    if device == "cuda":
-        th.cuda.synchronize()
-    return 2 * size**3 * repeats / (time.perf_counter() - start) / 1e9
+        if device == "cuda":
+            th.cuda.synchronize()
+        best = min(best, time.perf_counter() - start)
+    return 2 * size**3 / best / 1e9
 
 
 def sac_update_gflop(obs_dim: int, act_dim: int, hidden: tuple[int, ...], batch: int) -> float:
@@ -54,54 +63,168 @@ def sac_update_gflop(obs_dim: int, act_dim: int, hidden: tuple[int, ...], batch:
     return (forward + backward) * batch / 1e9
 
 
-def measure(algo: str, batch: int, steps: int, warmup: int, device: str) -> dict:
+def update_matmuls(obs_dim: int, act_dim: int, hidden: tuple[int, ...], batch: int, *, fast: bool = False) -> list[tuple[str, int, int, int]]:
+    """The matmuls of one SAC update as (kind, m, k, n): ``fwd`` X @ W^T, ``dX`` dY @ W, ``dW`` dY^T @ X.
+
+    Forward: the actor at s (grad) and s' (target), the 2 target critics at s', the 2 critics at
+    (s, a) and at (s, a_pi). Backward: the critic loss (dW of every layer, dX but for the first),
+    the actor loss through the critics (dX of every layer, for a_pi; SB3 also computes their dW,
+    which ``fast`` skips) and through the actor (dW of every layer, dX but for the first).
+    The actor's mean and log-std heads count as one layer of twice the width.
+    """
+    def layers(inp: int, out: int) -> list[tuple[int, int]]:
+        sizes = (inp, *hidden, out)
+        return list(zip(sizes, sizes[1:]))
+
+    actor, critic = layers(obs_dim, 2 * act_dim), layers(obs_dim + act_dim, 1)
+    ops: list[tuple[str, int, int, int]] = []
+
+    def forward(net: list[tuple[int, int]], times: int) -> None:
+        ops.extend(("fwd", batch, k, n) for k, n in net for _ in range(times))
+
+    def backward(net: list[tuple[int, int]], times: int, *, weights: bool, first_input: bool) -> None:
+        for i, (k, n) in enumerate(net):
+            for _ in range(times):
+                if weights:
+                    ops.append(("dW", n, batch, k))
+                if i > 0 or first_input:
+                    ops.append(("dX", batch, n, k))
+
+    forward(actor, 2)
+    forward(critic, 6)
+    backward(critic, 2, weights=True, first_input=False)  # critic loss
+    backward(critic, 2, weights=not fast, first_input=True)  # actor loss through the critics
+    backward(actor, 1, weights=True, first_input=False)  # actor loss through the actor
+    return ops
+
+
+def shape_gflops(ops: list[tuple[str, int, int, int]], device: str, min_time: float = 0.05) -> dict[tuple[str, int, int, int], float]:
+    """GFLOP/s of each distinct matmul of ``ops``, in the layouts autograd uses (weights stored out x in)."""
+    rates = {}
+    for op in sorted(set(ops)):
+        kind, m, k, n = op
+        if kind == "fwd":  # Y = X @ W^T + b, W (n, k)
+            x, w, b = th.randn(m, k, device=device), th.randn(n, k, device=device), th.randn(n, device=device)
+            run = lambda: th.addmm(b, x, w.t())  # noqa: E731
+        elif kind == "dX":  # dX = dY @ W, W (k, n) here as (out, in) = (k, n)
+            dy, w = th.randn(m, k, device=device), th.randn(k, n, device=device)
+            run = lambda: dy @ w  # noqa: E731
+        else:  # dW = dY^T @ X: (n_out, B) @ (B, n_in)
+            dy, x = th.randn(k, m, device=device), th.randn(k, n, device=device)
+            run = lambda: dy.t() @ x  # noqa: E731
+        for _ in range(3):
+            run()
+        repeats, elapsed = 0, 0.0
+        best = float("inf")
+        while elapsed < min_time or repeats < 5:
+            if device == "cuda":
+                th.cuda.synchronize()
+            start = time.perf_counter()
+            run()
+            if device == "cuda":
+                th.cuda.synchronize()
+            took = time.perf_counter() - start
+            best, elapsed, repeats = min(best, took), elapsed + took, repeats + 1
+        rates[op] = 2 * m * k * n / best / 1e9
+    return rates
+
+
+def limits(batch: int, peak_gflops: float, device: str, hidden: tuple[int, ...] = (256, 256)) -> dict:
+    """Update-rate limits of SB3's update: all FLOPs at the big-matmul peak, and each matmul at its shape's rate."""
+    ops = update_matmuls(39, 4, hidden, batch)
+    rates = shape_gflops(ops, device)
+    flops = sum(2 * m * k * n for _, m, k, n in ops)
+    matmul_time = sum(2 * m * k * n / 1e9 / rates[(kind, m, k, n)] for kind, m, k, n in ops)
+    fast_flops = sum(2 * m * k * n for _, m, k, n in update_matmuls(39, 4, hidden, batch, fast=True))
+    return {
+        "update_gflop_matmul": flops / 1e9,
+        "fast_update_gflop_matmul": fast_flops / 1e9,
+        "limit_peak_updates_per_s": peak_gflops / (flops / 1e9),
+        "limit_shapes_updates_per_s": 1.0 / matmul_time,
+        "shape_gflops": {f"{kind} {m}x{k}@{k}x{n}": round(rate, 1) for (kind, m, k, n), rate in rates.items()},
+    }
+
+
+ALGOS = ("sb3-sac", "wayex", "wayex-fast")
+BUFFER_INFO = {"waypoint_value": 0.0, "waypoint_value_prev": 0.0, "waypoint_proximal": 0.0}
+
+
+def build(algo: str, batch: int, buffer_size: int, warmup: int, device: str) -> tuple:
+    """A model of ``algo`` on door-open, its buffer filled by ``warmup`` random steps; with its env and rewarder."""
     from stable_baselines3 import SAC
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
     from wayex.algorithms import WayExSAC
     from wayex.experts import record_demos
+    from wayex.tasks import make_env
     from wayex.training.config import TrainConfig
     from wayex.training.run import build_rewarder
-    from wayex.tasks import make_env
     from wayex.wrappers import WaypointRewardWrapper
-    from stable_baselines3.common.vec_env import DummyVecEnv
-    from stable_baselines3.common.monitor import Monitor
 
     demo = record_demos("door-open", seed=0)[0]
     env = make_env("door-open", seed=0)
     env.set_placement("demo", demo.placement)
-    kwargs = dict(batch_size=batch, learning_starts=warmup, buffer_size=steps + warmup, seed=0, device=device, verbose=0)
-    if algo == "wayex":
+    kwargs = dict(batch_size=batch, learning_starts=warmup, buffer_size=buffer_size, seed=0, device=device, verbose=0)
+    rewarder = None
+    if algo.startswith("wayex"):
         rewarder = build_rewarder(TrainConfig(), demo)
         vec = DummyVecEnv([lambda: Monitor(WaypointRewardWrapper(env, rewarder))])
-        model = WayExSAC("MlpPolicy", vec, **kwargs)
+        model = WayExSAC("MlpPolicy", vec, fast_update=algo == "wayex-fast", **kwargs)
     else:
         vec = DummyVecEnv([lambda: Monitor(env)])
         model = SAC("MlpPolicy", vec, **kwargs)
     model.learn(warmup)
-    start = time.perf_counter()
-    model.learn(steps, reset_num_timesteps=False)
-    elapsed = time.perf_counter() - start
-    breakdown = profile_step(model, env, rewarder if algo == "wayex" else None, batch) if algo == "wayex" else None
-    return {"algo": algo, "batch_size": batch, "steps": steps, "steps_per_s": steps / elapsed, "breakdown_ms": breakdown}
+    return model, env, rewarder
 
 
-def profile_step(model, env, rewarder, batch: int, n: int = 200) -> dict:
+def measure(batch: int, steps: int, warmup: int, rounds: int, device: str) -> list[dict]:
+    """Env steps/s of every algorithm of ALGOS, in ``rounds`` interleaved rounds of ``steps // rounds`` steps.
+
+    Each round runs the algorithms in turn, so that load from elsewhere hits all of them alike;
+    the rate reported is the median over the rounds, with the best next to it.
+    """
+    chunk = max(1, steps // rounds)
+    built = {algo: build(algo, batch, warmup + chunk * rounds, warmup, device) for algo in ALGOS}
+    rates: dict[str, list[float]] = {algo: [] for algo in ALGOS}
+    for _ in range(rounds):
+        for algo, (model, _, _) in built.items():
+            start = time.perf_counter()
+            model.learn(chunk, reset_num_timesteps=False)
+            rates[algo].append(chunk / (time.perf_counter() - start))
+    runs = []
+    for algo, (model, env, rewarder) in built.items():
+        breakdown = profile_step(model, env, rewarder, batch) if rewarder is not None else None
+        runs.append({"algo": algo, "batch_size": batch, "steps": chunk * rounds, "rounds": rounds,
+                     "steps_per_s": float(np.median(rates[algo])), "steps_per_s_best": max(rates[algo]),
+                     "steps_per_s_rounds": rates[algo], "breakdown_ms": breakdown})
+    return runs
+
+
+def profile_step(model, env, rewarder, batch: int, n: int = 100) -> dict:
+    """Mean ms per training step in each part: the update (sample included), its buffer sample alone, action, env, reward, buffer add."""
     obs, info = env.reset(seed=0)
-    timings = {"update": 0.0, "action_selection": 0.0, "env_step": 0.0, "waypoint_reward": 0.0}
+    timings = dict.fromkeys(("update", "buffer_sample", "action_selection", "env_step", "waypoint_reward", "buffer_add"), 0.0)
+    buffer = model.replay_buffer
     for _ in range(n):
         t0 = time.perf_counter()
         action, _ = model.predict(obs, deterministic=False)
         t1 = time.perf_counter()
-        obs, _, terminated, truncated, info = env.step(action)
+        next_obs, reward, terminated, truncated, info = env.step(action)
         t2 = time.perf_counter()
         rewarder.compute(info["features"])
         t3 = time.perf_counter()
-        model.train(gradient_steps=1, batch_size=batch)
+        # the values themselves do not matter here, only what storing a transition costs
+        buffer.add(obs[None], next_obs[None], action[None], np.array([reward]), np.array([terminated]), [BUFFER_INFO])
         t4 = time.perf_counter()
-        timings["action_selection"] += t1 - t0
-        timings["env_step"] += t2 - t1
-        timings["waypoint_reward"] += t3 - t2
-        timings["update"] += t4 - t3
+        buffer.sample(batch)
+        t5 = time.perf_counter()
+        model.train(gradient_steps=1, batch_size=batch)
+        t6 = time.perf_counter()
+        for key, took in zip(("action_selection", "env_step", "waypoint_reward", "buffer_add", "buffer_sample", "update"),
+                             (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5)):
+            timings[key] += took
+        obs = next_obs
         if terminated or truncated:
             obs, info = env.reset()
     return {k: 1000 * v / n for k, v in timings.items()}
@@ -109,7 +232,8 @@ def profile_step(model, env, rewarder, batch: int, n: int = 200) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, default=1500, help="measured env steps per configuration")
+    parser.add_argument("--steps", type=int, default=1500, help="measured env steps per algorithm and batch size")
+    parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds the steps are split into")
     parser.add_argument("--warmup", type=int, default=300, help="steps before measuring (filled buffer, no updates)")
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[256, 2048])
     parser.add_argument("--threads", type=int, default=None, help="torch threads (default: all cores)")
@@ -120,20 +244,27 @@ def main() -> None:
         th.set_num_threads(args.threads)
     gflops = matmul_gflops(device=args.device)
     results = {"machine": platform.processor() or platform.machine(), "torch_threads": th.get_num_threads(),
-               "device": args.device, "matmul_gflops": gflops, "runs": []}
+               "device": args.device, "matmul_gflops": gflops, "command": " ".join(sys.argv), "runs": []}
     for batch in args.batch_sizes:
         update = sac_update_gflop(39, 4, (256, 256), batch)
         limit = gflops / update
-        for algo in ("sb3-sac", "wayex"):
-            run = measure(algo, batch, args.steps, args.warmup, args.device)
-            run.update(update_gflop=update, limit_updates_per_s=limit, fraction_of_limit=run["steps_per_s"] / limit)
+        shape = limits(batch, gflops, args.device)
+        print(f"batch {batch:5d}: limit {limit:6.1f} updates/s at the {gflops:.0f} GFLOP/s peak ({update:.2f} GFLOP/update), "
+              f"{shape['limit_shapes_updates_per_s']:6.1f} at the update's own matmul shapes", flush=True)
+        for run in measure(batch, args.steps, args.warmup, args.rounds, args.device):
+            run.update(update_gflop=update, limit_updates_per_s=limit, fraction_of_limit=run["steps_per_s"] / limit,
+                       fraction_of_shape_limit=run["steps_per_s"] / shape["limit_shapes_updates_per_s"], **shape)
             results["runs"].append(run)
-            print(f"batch {batch:5d} {algo:8s}: {run['steps_per_s']:6.1f} steps/s = {100 * run['fraction_of_limit']:5.1f} % "
-                  f"of the limit {limit:6.1f} ({update:.2f} GFLOP/update at {gflops:.0f} GFLOP/s)", flush=True)
+            sb3 = next(r for r in results["runs"] if r["batch_size"] == batch and r["algo"] == "sb3-sac")
+            print(f"batch {batch:5d} {run['algo']:10s}: {run['steps_per_s']:6.1f} steps/s (best {run['steps_per_s_best']:6.1f}) "
+                  f"= {100 * run['fraction_of_limit']:5.1f} % of the peak limit, {100 * run['fraction_of_shape_limit']:5.1f} % "
+                  f"of the shape limit, x{run['steps_per_s'] / sb3['steps_per_s']:.2f} SB3 SAC", flush=True)
             if run["breakdown_ms"]:
                 print("    ms per step: " + ", ".join(f"{k} {v:.2f}" for k, v in run["breakdown_ms"].items()))
+    from wayex.io import write_text_atomic
+
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "throughput.json").write_text(json.dumps(results, indent=2) + "\n")
+    write_text_atomic(args.out / "throughput.json", json.dumps(results, indent=2) + "\n")
 
 
 if __name__ == "__main__":

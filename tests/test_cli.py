@@ -98,3 +98,90 @@ def test_unknown_task_is_a_one_line_error(tmp_path):
     assert "unknown task 'door-opne'" in result.stderr and "Traceback" not in result.stderr
     result = wayex("demo", "record", "nope", "--out", str(tmp_path / "d.npz"))
     assert result.returncode == 2 and "unknown task" in result.stderr
+
+
+def test_demo_export_then_import_round_trip(tmp_path, demo_file, monkeypatch):
+    from wayex.demo import load_demos
+
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
+    result = wayex("demo", "export", str(demo_file), "wayex/door-open-v0")
+    assert result.returncode == 0, result.stderr
+    assert "exported 2 demonstration(s) of door-open into Minari dataset wayex/door-open-v0" in result.stdout
+    back = tmp_path / "back.npz"
+    result = wayex("demo", "import", "wayex/door-open-v0", "--task", "door-open", "--out", str(back), "--episodes", "1")
+    assert result.returncode == 0, result.stderr
+    assert "imported 1 demonstration(s) of door-open" in result.stdout
+    (original, _), (imported,) = load_demos(demo_file), load_demos(back)
+    np.testing.assert_array_equal(imported.states, original.states)
+    np.testing.assert_array_equal(imported.actions, original.actions)
+    assert imported.seed == original.seed and imported.source == original.source
+
+
+def test_demo_import_and_export_errors_are_one_line(tmp_path, monkeypatch):
+    from wayex.demo import Demonstration, save_demos
+
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
+    states_only = tmp_path / "states.npz"
+    save_demos(states_only, [Demonstration.from_states(np.zeros((3, 7)), task="door-open", placement=np.zeros(3))])
+    for args, message in (
+        (("demo", "import", "nowhere-v0", "--task", "door-open", "--out", str(tmp_path / "d.npz")), "MINARI_DATASETS_PATH"),
+        (("demo", "export", str(states_only), "wayex/states-v0"), "has no observations or actions"),
+    ):
+        result = wayex(*args)
+        assert result.returncode == 2 and message in result.stderr and "Traceback" not in result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "d.npz").exists()
+
+
+def _task_block(out: str, task_id: str) -> str:
+    """The lines `wayex tasks` prints for one task: its header and the indented lines after it."""
+    lines = out.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(f"{task_id}: "))
+    block = [lines[start]]
+    for line in lines[start + 1 :]:
+        if not line.startswith("  "):
+            break
+        block.append(line)
+    return "\n".join(block)
+
+
+def test_tasks_lists_each_task_with_sizes_features_and_measured_expert_success():
+    result = wayex("tasks")
+    assert result.returncode == 0, result.stderr
+    out = result.stdout
+    for task in ("door-open", "peg-insert-side", "assembly"):
+        assert f"\n{task}: " in "\n" + out
+    block = _task_block(out, "peg-insert-side")
+    assert "family metaworld, observation 39, action 4, episode length 150" in block
+    assert "scripted demo success: 1.00 over 50 episodes" in block
+    assert "peg_head_minus_goal_y" in block and "metaworld/" not in out
+
+
+def test_tasks_all_adds_every_metaworld_env_quickly():
+    import time
+
+    start = time.perf_counter()
+    result = wayex("tasks", "--all")
+    elapsed = time.perf_counter() - start
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stdout.splitlines() if line.startswith("metaworld/")]
+    assert len(lines) == 50 and "metaworld/reach-v3: " in result.stdout
+    assert "object2_minus_object_x" in _task_block(result.stdout, "metaworld/hammer-v3")
+    assert elapsed < 10.0  # read from expert_success.json, not by building 50 simulators (~10 s)
+
+
+def test_tasks_lists_failed_and_unmeasured_experts_as_such(tmp_path, monkeypatch, capsys):
+    from wayex.cli import main
+    from wayex.experts import recording
+
+    measured = tmp_path / "expert_success.json"
+    measured.write_text(json.dumps({
+        "door-open": {"success_rate": 0.2, "episodes": 50, "measured": "2025-01-01"},
+        "assembly": {"success_rate": None, "episodes": 50, "measured": "2025-01-01", "error": "RuntimeError: boom"},
+    }))
+    monkeypatch.setattr(recording, "EXPERT_SUCCESS_FILE", measured)
+    assert main(["tasks"]) == 0
+    out = capsys.readouterr().out
+    assert "scripted demo success: 0.20 over 50 episodes (measured 2025-01-01) - FAILED (below 0.50)" in _task_block(out, "door-open")
+    assert "scripted demo: FAILED, the expert raised (RuntimeError: boom)" in _task_block(out, "assembly")
+    assert "not measured (run `python benchmarks/expert_success.py`)" in _task_block(out, "peg-insert-side")

@@ -43,11 +43,60 @@ def _cmd_demo_info(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_train(args: argparse.Namespace) -> int:
-    from wayex.training import train
+def _cmd_demo_import(args: argparse.Namespace) -> int:
+    from wayex.datasets import import_minari
+    from wayex.demo import save_demos
 
-    config = dataclass_from_args(TrainConfig, args)
-    result = train(config)
+    demos = import_minari(args.dataset_id, task=args.task, episodes=args.episodes, successful_only=not args.include_failed)
+    save_demos(args.out, demos)
+    lengths = [d.num_states for d in demos]
+    print(f"imported {len(demos)} demonstration(s) of {demos[0].task_id} from Minari dataset {args.dataset_id} "
+          f"into {args.out} (states per demo: {lengths})")
+    return 0
+
+
+def _cmd_demo_export(args: argparse.Namespace) -> int:
+    from wayex.datasets import export_minari
+    from wayex.demo import load_demos
+
+    demos = load_demos(args.path)
+    path = export_minari(demos, args.dataset_id, author=args.author, description=args.description)
+    print(f"exported {len(demos)} demonstration(s) of {demos[0].task_id} into Minari dataset {args.dataset_id} at {path}")
+    return 0
+
+
+RESUME_KEEPS = frozenset({"progress"})
+"""The only ``wayex train`` options that may change on ``--resume``: the rest come from the run's config.yaml."""
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from wayex.training import resume_run, train
+
+    if args.resume is None:
+        if args.task is None:
+            raise WayexError("wayex train needs a task id (see `wayex tasks`), or --resume RUN_DIR to continue a run")
+        config = dataclass_from_args(TrainConfig, args)
+        result = train(config)
+    else:
+        from wayex.training.run import read_config
+
+        saved = read_config(args.resume)
+        if args.task is not None and args.task != saved.task:
+            raise WayexError(f"--resume {args.resume}: that run trains {saved.task!r}, not {args.task!r}")
+        given = [
+            f.name for f in dataclasses.fields(TrainConfig)
+            if hasattr(args, f.name) and f.name not in RESUME_KEEPS and f.name != "task" and getattr(args, f.name) != f.default
+        ]
+        if given:
+            options = ", ".join("--" + name.replace("_", "-") for name in given)
+            raise WayexError(f"--resume continues a run with the settings of its config.yaml; drop {options}")
+        result = resume_run(args.resume, progress=args.progress)
+        if result.already_finished:
+            print("the run had already finished: nothing to resume")
+        elif result.resumed_from_step is not None:
+            print(f"resumed from the checkpoint at step {result.resumed_from_step}")
     last = result.evaluations[-1]
     print(f"run folder: {result.run_dir}")
     print(f"final success at the demo's start/goal: {last['success_demo']:.2f} (at sigma {last['sigma']:.3f}: {last['success_sigma']:.2f})")
@@ -74,13 +123,45 @@ def _cmd_gridworld(args: argparse.Namespace) -> int:
 
 
 def _cmd_tasks(args: argparse.Namespace) -> int:
+    from wayex.experts.recording import EXPERT_FAILED_BELOW, load_expert_success
     from wayex.tasks import get_task, task_ids
+
+    measured = load_expert_success()
+
+    def expert_line(task_id: str) -> str:
+        record = measured.get(task_id)
+        if record is None:
+            return "scripted demo success: not measured (run `python benchmarks/expert_success.py`)"
+        if record.get("success_rate") is None:
+            return f"scripted demo: FAILED, the expert raised ({record.get('error', 'no message')})"
+        rate = float(record["success_rate"])
+        failed = f" - FAILED (below {EXPERT_FAILED_BELOW:.2f})" if rate < EXPERT_FAILED_BELOW else ""
+        return f"scripted demo success: {rate:.2f} over {record['episodes']} episodes (measured {record['measured']}){failed}"
+
+    def show(task_id: str, description: str, family: str, episode_length: int, features: list[str], extra: dict) -> None:
+        record = measured.get(task_id, {})
+        sizes = [extra.get(key, record.get(key, "not measured")) for key in ("observation_size", "action_size")]
+        print(f"{task_id}: {description}")
+        print(f"  family {family}, observation {sizes[0]}, action {sizes[1]}, episode length {episode_length}")
+        print(f"  {expert_line(task_id)}")
+        print(f"  {len(features)} features: " + ", ".join(features))
 
     for task_id in task_ids():
         spec = get_task(task_id).spec
-        print(f"{task_id}: {spec.description}")
-        print(f"  family {spec.family}, episode length {spec.episode_length}, {spec.num_features} features:")
-        print("  " + ", ".join(spec.feature_names))
+        show(task_id, spec.description, spec.family, spec.episode_length, list(spec.feature_names), spec.extra)
+    if args.all:
+        from wayex.tasks.metaworld import generic_description, generic_task_ids
+
+        ids = generic_task_ids()
+        print(f"\nMeta-World v3, {len(ids)} envs with a scripted policy (metaworld/<env-name>, features from the observation layout):")
+        for task_id in ids:
+            record = measured.get(task_id, {})
+            if "feature_names" in record:  # measured: list it without building the env (0.2 s each)
+                show(task_id, generic_description(task_id.split("/", 1)[1]), "metaworld", record["episode_length"],
+                     record["feature_names"], record)
+            else:
+                spec = get_task(task_id).spec
+                show(task_id, spec.description, spec.family, spec.episode_length, list(spec.feature_names), spec.extra)
     return 0
 
 
@@ -100,12 +181,57 @@ def _cmd_methods(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from wayex.experiments import CellOutcome, load_sweep, run_sweep
+    from wayex.experiments.runner import default_root
+
+    spec = load_sweep(args.sweep)
+    root = args.root or default_root(spec.smoked() if args.smoke else spec)
+    total = len((spec.smoked() if args.smoke else spec).cells(root))
+    print(f"sweep {spec.name}{' (smoke)' if args.smoke else ''}: {total} cells under {root}, engine {args.engine}, "
+          f"{args.workers} at once", flush=True)
+    seen: list[CellOutcome] = []
+
+    def progress(outcome: CellOutcome) -> None:
+        seen.append(outcome)
+        result = (f"{outcome.timesteps} steps, final success {outcome.final_success_demo:.2f}"
+                  if outcome.final_success_demo is not None else outcome.error)
+        print(f"[{len(seen)}/{total}] {outcome.name}: {outcome.status} ({result}, {outcome.seconds:.0f} s)", flush=True)
+
+    outcomes = run_sweep(spec, root=root, engine=args.engine, workers=args.workers, address=args.address,
+                         smoke=args.smoke, on_outcome=progress)
+    failed = [o for o in outcomes if o.status == "failed"]
+    interrupted = [o for o in outcomes if o.status == "interrupted"]
+    done = len(outcomes) - len(failed) - len(interrupted)
+    print(f"summary: {Path(root) / 'summary.csv'}; {done} cells done, {len(failed)} failed, {len(interrupted)} interrupted"
+          + (" (run the sweep again to resume them)" if interrupted else ""))
+    for outcome in failed:
+        print(f"  failed: {outcome.name}: {outcome.error} (log: {Path(root) / 'logs' / (outcome.name + '.log')})")
+    return 130 if interrupted else 1 if failed else 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from wayex.experiments.plots import plot_success
+
+    path = plot_success(args.path, out=args.out, x=args.x, band=args.band, metric=args.metric)
+    print(f"written: {path}")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from wayex.experiments.report import write_report
+
+    path = write_report(args.sweep_dir, out=args.out, metric=args.metric)
+    print(f"written: {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The whole command tree."""
     parser = argparse.ArgumentParser(prog="wayex", description="WayEx: learn a robot task from one state-only demonstration.")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    demo = sub.add_parser("demo", help="record or inspect demonstrations").add_subparsers(dest="demo_command", required=True)
+    demo = sub.add_parser("demo", help="record, inspect, import or export demonstrations").add_subparsers(dest="demo_command", required=True)
     record = demo.add_parser("record", help="record demonstrations with the task's scripted expert")
     record.add_argument("task", help="task id (see `wayex tasks`)")
     record.add_argument("--out", type=Path, required=True, help="output .npz (written atomically)")
@@ -115,9 +241,24 @@ def build_parser() -> argparse.ArgumentParser:
     info = demo.add_parser("info", help="describe a demonstration file")
     info.add_argument("path", type=Path)
     info.set_defaults(func=_cmd_demo_info)
+    imported = demo.add_parser("import", help="read demonstrations from a local Minari dataset (under MINARI_DATASETS_PATH)")
+    imported.add_argument("dataset_id", help="the Minari dataset id, e.g. wayex/door-open-v0 (never downloaded)")
+    imported.add_argument("--task", help="task the observations belong to; needed unless wayex exported the dataset")
+    imported.add_argument("--out", type=Path, required=True, help="output .npz (written atomically)")
+    imported.add_argument("--episodes", type=int, default=None, help="take only the first N demonstrations (default: all)")
+    imported.add_argument("--include-failed", action="store_true", help="keep the episodes that did not succeed too")
+    imported.set_defaults(func=_cmd_demo_import)
+    exported = demo.add_parser("export", help="write a demonstration file as a new local Minari dataset")
+    exported.add_argument("path", type=Path, help="a demonstration file with observations and actions (`wayex demo record`)")
+    exported.add_argument("dataset_id", help="the new dataset's id, (namespace/)name-v<version>")
+    exported.add_argument("--author", default="wayex", help="author in the dataset's metadata")
+    exported.add_argument("--description", default=None, help="description in the dataset's metadata")
+    exported.set_defaults(func=_cmd_demo_export)
 
     train = sub.add_parser("train", help="train a policy (WayEx by default)", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    train.add_argument("task", help="task id (see `wayex tasks`)")
+    train.add_argument("task", nargs="?", default=None, help="task id (see `wayex tasks`); optional with --resume")
+    train.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
+                       help="continue an interrupted run from its last checkpoint, with the settings of its config.yaml")
     add_dataclass_options(train, TrainConfig, skip={"task"})
     train.set_defaults(func=_cmd_train)
 
@@ -135,11 +276,38 @@ def build_parser() -> argparse.ArgumentParser:
     grid.add_argument("--out", type=Path, default=Path("gridworld.png"))
     grid.set_defaults(func=_cmd_gridworld)
 
-    tasks = sub.add_parser("tasks", help="list the tasks")
+    tasks = sub.add_parser("tasks", help="list the tasks, their features and the measured success of their scripted demos")
+    tasks.add_argument("--all", action="store_true", help="also every Meta-World v3 env with a scripted policy (metaworld/<env-name>)")
     tasks.set_defaults(func=_cmd_tasks)
 
     methods = sub.add_parser("methods", help="list the methods and what each needs (the paper's Table I)")
     methods.set_defaults(func=_cmd_methods)
+
+    sweep = sub.add_parser("sweep", help="run a grid of tasks x methods x seeds from a YAML file (sweeps/)")
+    sweep.add_argument("sweep", type=Path, help="the sweep file (see sweeps/ and `wayex.experiments.sweep`)")
+    sweep.add_argument("--engine", choices=["local", "ray"], default="local",
+                       help="local: a process pool here; ray: Ray Tune (pip install 'wayex[ray]')")
+    sweep.add_argument("--workers", type=int, default=1, help="cells at once (one CPU and one torch thread each)")
+    sweep.add_argument("--address", default=None, help="Ray: address of an existing cluster (default: start a local Ray)")
+    sweep.add_argument("--root", type=Path, default=None,
+                       help="folder of the cells' run folders (default: runs/sweeps/<name>, <name>-smoke with --smoke)")
+    sweep.add_argument("--smoke", action="store_true", help="the sweep file's smoke budget: the same grid in minutes")
+    sweep.set_defaults(func=_cmd_sweep)
+
+    plot = sub.add_parser("plot", help="success curves of runs or a sweep: a panel per task, a line per method")
+    plot.add_argument("path", type=Path, help="a run folder, a sweep root, or a folder of run folders")
+    plot.add_argument("--out", type=Path, default=None, help="PNG to write (default: <path>/success_<x>.png)")
+    plot.add_argument("--x", choices=["steps", "epochs"], default="steps", help="env steps, or epochs of 40,000 steps (the paper)")
+    plot.add_argument("--band", choices=["std", "sem"], default="std", help="shaded band over seeds: std (the paper) or standard error")
+    plot.add_argument("--metric", choices=["success_demo", "success_sigma"], default="success_demo",
+                      help="success at the demo's start/goal, or at the current sigma")
+    plot.set_defaults(func=_cmd_plot)
+
+    report = sub.add_parser("report", help="Markdown report of a sweep: figures, final success, steps to 80 %%, IQM")
+    report.add_argument("sweep_dir", type=Path, help="a sweep root (or any folder of run folders)")
+    report.add_argument("--out", type=Path, default=None, help="the Markdown file (default: <sweep_dir>/report.md)")
+    report.add_argument("--metric", choices=["success_demo", "success_sigma"], default="success_demo")
+    report.set_defaults(func=_cmd_report)
     return parser
 
 

@@ -261,6 +261,13 @@ def algorithm_kwargs(method: MethodSpec, config: Any, algo: str) -> dict[str, An
         kwargs.update(replay_buffer_class=MCReturnReplayBuffer, replay_buffer_kwargs={"gamma": config.gamma})
     if method.pretraining:
         kwargs.update(awac_lambda=config.awac_lambda, use_mcac=method.monte_carlo_target)
+    if getattr(config, "fast_update", False):
+        from wayex.algorithms.fast_update import with_fused_adam
+
+        # fused Adam pays for every algorithm; the rest of the fast update is the shared SAC loop's
+        kwargs["policy_kwargs"] = with_fused_adam(kwargs["policy_kwargs"])
+        if algo == "sac" and not method.pretraining:
+            kwargs["fast_update"] = True
     if method.goal_conditioned:
         from stable_baselines3 import HerReplayBuffer
 
@@ -283,6 +290,13 @@ def build_model(method: MethodSpec, config: Any, env: Any, demos: Sequence[Demon
     cls = model_class(method, config.algo)
     policy = "MultiInputPolicy" if method.goal_conditioned else "MlpPolicy"
     kwargs = algorithm_kwargs(method, config, config.algo)
+    if kwargs.get("fast_update"):
+        from stable_baselines3 import SAC
+
+        from wayex.algorithms.sac_loop import CriticTargetSAC
+
+        # SB3's SAC has no fast loop; CriticTargetSAC is SAC's update, and its model loads as SAC's
+        cls = CriticTargetSAC if cls is SAC else cls
     if method.learns_from_demo_transitions:
         # room for the demo transitions next to the online ones: with --buffer-size >= --steps none is overwritten
         kwargs["buffer_size"] += sum(len(demo.actions) for demo in demos if demo.actions is not None)

@@ -1,4 +1,4 @@
-"""Every method of the registry trains on real door-open for a few hundred steps and loads back."""
+"""Every method of the registry trains on every task for a few hundred steps and loads back."""
 
 from __future__ import annotations
 
@@ -8,28 +8,54 @@ import yaml
 
 from wayex.evaluate import evaluate_run
 from wayex.methods import method_names
+from wayex.tasks import get_task, task_ids
 from wayex.training import TrainConfig, load_run, train
 
 pytestmark = pytest.mark.integration
 
 TINY = dict(steps=400, learning_starts=160, waypoint_warmup_steps=50, eval_freq=200, eval_episodes=1,
             batch_size=32, net_arch=(32, 32), progress=False, buffer_size=2000, pretrain_steps=50)
-CASES = [dict(method=name) for name in method_names() if name != "wayex"] + [
-    dict(method="wayex", algo=algo, target=target)
+CASES = [("door-open", dict(method=name)) for name in method_names() if name != "wayex"] + [
+    ("door-open", dict(method="wayex", algo=algo, target=target))
     for algo, target in (("sac", "reward"), ("td3", "bound"), ("ddpg", "paper"), ("tqc", "reward"))
-]
+] + [(task, dict(method=name)) for task in task_ids() if task != "door-open" for name in method_names()]
 
 
-@pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(str(v) for v in c.values()))
-def test_trains_saves_and_loads(case, tmp_path):
-    result = train(TrainConfig(out=str(tmp_path / "run"), seed=2, **{**TINY, **case}))
-    assert [row["timesteps"] for row in result.evaluations] == [0, 200, 400]
+def tiny_budget(task: str) -> dict:
+    """Just past learning_starts, which HER needs above one episode; evaluated at the start and the end."""
+    starts = get_task(task).spec.episode_length + 10
+    return {**TINY, "learning_starts": starts, "steps": starts + 60, "eval_freq": starts + 60}
+
+
+@pytest.fixture(scope="module")
+def demo_files(tmp_path_factory):
+    """One recorded demo (with actions) per task, shared by its cases: recording builds a simulator."""
+    from wayex.demo import save_demos
+    from wayex.experts import record_demos
+
+    folder = tmp_path_factory.mktemp("demos")
+    files: dict[str, str] = {}
+
+    def demo_file(task: str) -> str:
+        if task not in files:
+            files[task] = str(folder / f"{task}.npz")
+            save_demos(files[task], record_demos(task, episodes=1, seed=2))
+        return files[task]
+
+    return demo_file
+
+
+@pytest.mark.parametrize(("task", "case"), CASES, ids=lambda c: c if isinstance(c, str) else "-".join(map(str, c.values())))
+def test_trains_saves_and_loads(task, case, tmp_path, demo_files):
+    budget = tiny_budget(task)
+    result = train(TrainConfig(task=task, demo=demo_files(task), out=str(tmp_path / "run"), seed=2, **{**budget, **case}))
+    assert [row["timesteps"] for row in result.evaluations] == [0, budget["steps"]]
     config, model, demo = load_run(result.run_dir)
-    assert config.method == case["method"] and demo.task_id == "door-open"
+    assert config.method == case["method"] and demo.task_id == task
     saved = yaml.safe_load((result.run_dir / "config.yaml").read_text())
-    assert saved["learning_starts"] == 160 and saved["algo"] == case.get("algo", "sac")
-    action, _ = model.predict(np.zeros(39, dtype=np.float32), deterministic=True)
-    assert action.shape == (4,) and np.all(np.abs(action) <= 1.0)
+    assert saved["learning_starts"] == budget["learning_starts"] and saved["algo"] == case.get("algo", "sac")
+    action, _ = model.predict(np.zeros(demo.observations.shape[1], dtype=np.float32), deterministic=True)
+    assert action.shape == (demo.actions.shape[1],) and np.all(np.abs(action) <= 1.0)
     report = evaluate_run(result.run_dir, episodes=1, seed=0)
     assert set(report["placements"]) == {"demo", "trained_sigma", "full_distribution"}
 

@@ -69,9 +69,10 @@ class WaypointReplayBuffer(ReplayBuffer):
         base = transition_samples(self, batch_inds, env_indices, env)
         return WaypointReplayBufferSamples(
             *base,
-            waypoint_values=self.to_torch(self.waypoint_values[batch_inds, env_indices].reshape(-1, 1)),
-            waypoint_values_prev=self.to_torch(self.waypoint_values_prev[batch_inds, env_indices].reshape(-1, 1)),
-            waypoint_proximal=self.to_torch(self.waypoint_proximal[batch_inds, env_indices].reshape(-1, 1)),
+            # fancy indexing has already copied: hand the fresh arrays over without a second copy
+            waypoint_values=self.to_torch(self.waypoint_values[batch_inds, env_indices].reshape(-1, 1), copy=False),
+            waypoint_values_prev=self.to_torch(self.waypoint_values_prev[batch_inds, env_indices].reshape(-1, 1), copy=False),
+            waypoint_proximal=self.to_torch(self.waypoint_proximal[batch_inds, env_indices].reshape(-1, 1), copy=False),
         )
 
 
@@ -99,5 +100,6 @@ def transition_samples(
         (buffer.dones[batch_inds, env_indices] * (1 - buffer.timeouts[batch_inds, env_indices])).reshape(-1, 1),
         buffer._normalize_reward(buffer.rewards[batch_inds, env_indices].reshape(-1, 1), env),
     )
-    obs, actions, next_o, dones, rewards = map(buffer.to_torch, data)
+    # every array above is fresh (fancy indexing copies; a VecNormalize returns new arrays): no second copy
+    obs, actions, next_o, dones, rewards = (buffer.to_torch(array, copy=False) for array in data)
     return obs, actions, next_o, dones, rewards, None

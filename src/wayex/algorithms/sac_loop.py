@@ -3,6 +3,9 @@
 SB3 forms the target inside ``SAC.train()``; WayEx and MCAC change nothing else. Rather than each
 copying the whole loop, both subclass :class:`CriticTargetSAC` and override
 :meth:`~CriticTargetSAC._critic_target` (plus the hooks for what they log).
+
+``fast_update=True`` runs the same update with less work (:mod:`wayex.algorithms.fast_update`):
+same losses, targets and parameters, to float tolerance (tested against the reference loop).
 """
 
 from __future__ import annotations
@@ -15,12 +18,17 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
+from wayex.algorithms.fast_update import DeviceLog, optimizer_parameters, soft_update, with_fused_adam
 
-def entropy_coefficient_step(model: Any, log_prob: th.Tensor) -> tuple[th.Tensor, float | None]:
+
+def entropy_coefficient_step(
+    model: Any, log_prob: th.Tensor, *, sync: bool = True
+) -> tuple[th.Tensor, float | th.Tensor | None]:
     """SAC's (and TQC's) entropy coefficient for this update, tuned one step where it is learnt.
 
     :param model: an SB3 SAC or TQC model.
     :param log_prob: log pi(a|s) of the batch's fresh actions, shape (B, 1).
+    :param sync: return the coefficient's loss as a float (a host sync); False: as a detached tensor.
     :return: the coefficient to use in this update, and the coefficient's loss (None if it is fixed).
     """
     if model.ent_coef_optimizer is None or model.log_ent_coef is None:
@@ -31,7 +39,7 @@ def entropy_coefficient_step(model: Any, log_prob: th.Tensor) -> tuple[th.Tensor
     model.ent_coef_optimizer.zero_grad()
     ent_coef_loss.backward()
     model.ent_coef_optimizer.step()
-    return ent_coef, ent_coef_loss.item()
+    return ent_coef, ent_coef_loss.item() if sync else ent_coef_loss.detach()
 
 
 class CriticTargetSAC(SAC):
@@ -39,8 +47,31 @@ class CriticTargetSAC(SAC):
 
     Unchanged, it computes what SB3's SAC computes (tested to identical parameters). Subclasses
     override :meth:`_critic_target`, and where they log more, :meth:`_new_train_stats`,
-    :meth:`_observe_critic` and :meth:`_record_train_stats`. Takes SAC's arguments.
+    :meth:`_observe_critic` and :meth:`_record_train_stats`.
+
+    :param policy: as SAC.
+    :param env: as SAC.
+    :param fast_update: run the update of :mod:`wayex.algorithms.fast_update`: fused Adam (set in
+        ``policy_kwargs["optimizer_kwargs"]``, so it is saved with the model), no critic weight
+        gradients in the actor loss, one multi-tensor Polyak step, one host sync per ``train()``.
+        It computes the same losses, targets and parameters; the model still saves and loads as an
+        SB3 SAC model.
+    :param kwargs: every other SAC argument.
     """
+
+    def __init__(self, policy: Any, env: Any, *, fast_update: bool = False, **kwargs: Any) -> None:
+        self.fast_update = fast_update
+        if fast_update:
+            kwargs["policy_kwargs"] = with_fused_adam(kwargs.get("policy_kwargs"))
+        super().__init__(policy, env, **kwargs)
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        # SAC builds the entropy optimizer itself, outside policy_kwargs: it follows the policy's
+        # fused flag (on load, the saved state dict brings back the flag it was saved with)
+        fused = bool((self.policy_kwargs.get("optimizer_kwargs") or {}).get("fused", False))
+        if getattr(self, "fast_update", False) and fused and self.ent_coef_optimizer is not None:
+            self.ent_coef_optimizer = th.optim.Adam([self.log_ent_coef], lr=self.lr_schedule(1), fused=True)
 
     def _sample_replay(self, batch_size: int) -> Any:
         """One batch from the replay buffer."""
@@ -71,12 +102,22 @@ class CriticTargetSAC(SAC):
     def _record_train_stats(self, stats: Any) -> None:
         """Write a subclass's statistics of this ``train()`` call to the logger."""
 
-    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-        self.policy.set_training_mode(True)
+    def _optimizers(self) -> list[th.optim.Optimizer]:
         optimizers = [self.actor.optimizer, self.critic.optimizer]
         if self.ent_coef_optimizer is not None:
             optimizers += [self.ent_coef_optimizer]
-        self._update_learning_rate(optimizers)
+        return optimizers
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        if getattr(self, "fast_update", False):
+            self._train_fast(gradient_steps, batch_size)
+        else:
+            self._train_reference(gradient_steps, batch_size)
+
+    def _train_reference(self, gradient_steps: int, batch_size: int) -> None:
+        """SB3's ``SAC.train()`` with the target from :meth:`_critic_target`, step for step."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self._optimizers())
 
         ent_coef_losses, ent_coefs, actor_losses, critic_losses = [], [], [], []
         stats = self._new_train_stats()
@@ -125,3 +166,60 @@ class CriticTargetSAC(SAC):
         self._record_train_stats(stats)
         if ent_coef_losses:
             self.logger.record("train/ent_coef_loss", np.mean(ent_coef_losses))
+
+    def _train_fast(self, gradient_steps: int, batch_size: int) -> None:
+        """:meth:`_train_reference`'s update with the savings of :mod:`wayex.algorithms.fast_update`."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self._optimizers())
+        actor_params = optimizer_parameters(self.actor.optimizer)
+        critic_params = list(self.critic.parameters())
+        critic_target_params = list(self.critic_target.parameters())
+
+        log = DeviceLog()
+        stats = self._new_train_stats()
+        for gradient_step in range(gradient_steps):
+            replay_data = self._sample_replay(batch_size)
+            if self.use_sde:
+                self.actor.reset_noise()
+
+            actions_pi, log_prob = self.actor.action_log_prob(replay_data.observations)
+            log_prob = log_prob.reshape(-1, 1)
+            ent_coef, ent_coef_loss = entropy_coefficient_step(self, log_prob, sync=False)
+            if isinstance(ent_coef_loss, th.Tensor):
+                log.append("train/ent_coef_loss", ent_coef_loss)
+            log.append("train/ent_coef", ent_coef)
+
+            with th.no_grad():
+                target_q_values = self._critic_target(replay_data, ent_coef, self._n_updates + gradient_step, stats)
+
+            current_q_values = self.critic(replay_data.observations, replay_data.actions)
+            self._observe_critic(current_q_values, stats)
+            critic_loss = 0.5 * sum(F.mse_loss(current_q, target_q_values) for current_q in current_q_values)
+            assert isinstance(critic_loss, th.Tensor)
+            log.append("train/critic_loss", critic_loss)
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+
+            q_values_pi = th.cat(self.critic(replay_data.observations, actions_pi), dim=1)
+            min_qf_pi, _ = th.min(q_values_pi, dim=1, keepdim=True)
+            actor_loss = (ent_coef * log_prob - min_qf_pi).mean()
+            log.append("train/actor_loss", actor_loss)
+            self.actor.optimizer.zero_grad()
+            # only the actor's gradients: the reference's critic weight gradients here are zeroed,
+            # unused, by the next critic step, and autograd skips the matmuls nothing asks for
+            actor_loss.backward(inputs=actor_params)
+            self.actor.optimizer.step()
+
+            if gradient_step % self.target_update_interval == 0:
+                soft_update(critic_params, critic_target_params, self.tau)
+                soft_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+
+        self._n_updates += gradient_steps
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        means = log.means()
+        for key in ("train/ent_coef", "train/actor_loss", "train/critic_loss"):
+            self.logger.record(key, means[key])
+        self._record_train_stats(stats)
+        if "train/ent_coef_loss" in means:
+            self.logger.record("train/ent_coef_loss", means["train/ent_coef_loss"])

@@ -6,6 +6,7 @@ import csv
 import io
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -69,11 +70,41 @@ class EvaluationCallback(BaseCallback):
         self.rows: list[dict[str, float]] = []
         self.best_waypoint = -1
         self._start = time.time()
+        self._elapsed_before = 0.0  # wall time of the attempts before a resume
         self._last_eval_step = 0
+        self.final_evaluation = True  # evaluate the last step when training ends; off when it is stopped early
+
+    @property
+    def last_eval_step(self) -> int:
+        """The step count of the latest evaluation (0 before the first)."""
+        return self._last_eval_step
+
+    def state_dict(self) -> dict[str, Any]:
+        """The rows so far and the counters a resumed run continues (for a checkpoint)."""
+        return {
+            "rows": [dict(row) for row in self.rows],
+            "best_waypoint": self.best_waypoint,
+            "elapsed": self._elapsed_before + time.time() - self._start,
+            "last_eval_step": self._last_eval_step,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`state_dict`: the next row follows the saved ones, wall time goes on.
+
+        :param state: a :meth:`state_dict` output.
+        """
+        self.rows = [dict(row) for row in state["rows"]]
+        self.best_waypoint = int(state["best_waypoint"])
+        self._elapsed_before = float(state["elapsed"])
+        self._last_eval_step = int(state["last_eval_step"])
 
     def _on_training_start(self) -> None:
         self._start = time.time()
-        self._evaluate()
+        if self.rows:
+            # a resumed run: its evaluations are in the checkpoint; drop any row written after it
+            self._write_rows()
+        else:
+            self._evaluate()
 
     def _on_step(self) -> bool:
         for info in self.locals["infos"]:
@@ -85,7 +116,7 @@ class EvaluationCallback(BaseCallback):
         return True
 
     def _on_training_end(self) -> None:
-        if self.num_timesteps != self._last_eval_step:
+        if self.final_evaluation and self.num_timesteps != self._last_eval_step:
             self._evaluate()
 
     def _evaluate(self) -> None:
@@ -105,20 +136,23 @@ class EvaluationCallback(BaseCallback):
             "mean_return": at_demo.mean_return,
             "sigma": sigma,
             "best_waypoint": self.best_waypoint,
-            "wall_time": round(time.time() - self._start, 2),
+            "wall_time": round(self._elapsed_before + time.time() - self._start, 2),
         }
         self.rows.append(row)
         self.logger.record("eval/success_demo", at_demo.success_rate)
         self.logger.record("eval/success_sigma", at_sigma.success_rate)
         self.logger.record("eval/mean_return", at_demo.mean_return)
+        self._write_rows()
+        if self.on_evaluation is not None:
+            self.on_evaluation()
+
+    def _write_rows(self) -> None:
         buffer = io.StringIO()
         writer = csv.DictWriter(buffer, fieldnames=EVAL_COLUMNS)
         writer.writeheader()
         writer.writerows(self.rows)
         write_text_atomic(self.run_dir / "evaluations.csv", buffer.getvalue())
         plot_learning_curve(self.run_dir / "evaluations.csv", self.run_dir / "learning_curve.png", title=self.title)
-        if self.on_evaluation is not None:
-            self.on_evaluation()
 
 
 class ProgressCallback(BaseCallback):
@@ -139,6 +173,18 @@ class ProgressCallback(BaseCallback):
         self._progress: Any = None
         self._task: Any = None
         self._rate_mark = (0.0, 0)
+
+    def state_dict(self) -> dict[str, Any]:
+        """The recent episodes behind the training success rate (for a checkpoint)."""
+        return {"successes": list(self.successes), "best_waypoints": list(self.best_waypoints)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`state_dict`.
+
+        :param state: a :meth:`state_dict` output.
+        """
+        self.successes.extend(bool(x) for x in state["successes"])
+        self.best_waypoints.extend(int(x) for x in state["best_waypoints"])
 
     def _fields(self) -> dict[str, str]:
         now, steps = time.time(), self.num_timesteps
@@ -210,3 +256,55 @@ class WaypointLoggingCallback(BaseCallback):
             self.logger.record("wayex/threshold_growth_mean", float(np.mean(thresholds)))
             self.logger.record("wayex/threshold_growth_max", float(np.max(thresholds)))
         return True
+
+
+class CheckpointCallback(BaseCallback):
+    """Writes resumable checkpoints, and stops training cleanly when asked to (Ctrl-C, SIGTERM).
+
+    Checkpoints are written at the start of an SB3 rollout, the one point of the loop where the
+    model, its replay buffer and its step count agree: every transition of the steps counted is
+    stored and trained on. (SB3 calls ``on_step`` after the env step but before the transition is
+    stored, so a checkpoint there would lose the step's transition.)
+
+    :param save: writes one checkpoint of the run.
+    :param every: env steps between checkpoints; None: after every evaluation of ``evaluation``;
+        0: only when training is stopped.
+    :param evaluation: the run's evaluation callback (for ``every=None``).
+    """
+
+    def __init__(self, *, save: Callable[[], None], every: int | None, evaluation: EvaluationCallback) -> None:
+        super().__init__()
+        self.save = save
+        self.every = every
+        self.evaluation = evaluation
+        self.last_saved = -1
+        self.stop_requested = False
+        self.stopped_at: int | None = None
+
+    def request_stop(self) -> None:
+        """Save a checkpoint at the next consistent point, then end ``learn()`` (a signal handler calls it)."""
+        self.stop_requested = True
+
+    def _on_training_start(self) -> None:
+        self.last_saved = self.num_timesteps  # a resumed run starts from a checkpoint of this step
+
+    def _due(self) -> bool:
+        if self.num_timesteps <= self.last_saved:
+            return False
+        if self.every is None:
+            return self.evaluation.last_eval_step > self.last_saved
+        return self.every > 0 and self.num_timesteps - self.last_saved >= self.every
+
+    def _on_rollout_start(self) -> None:
+        if self.stop_requested:
+            if self.num_timesteps != self.last_saved:  # else the checkpoint of this step exists (or step 0: nothing to keep)
+                self.save()
+                self.last_saved = self.num_timesteps
+            self.stopped_at = self.num_timesteps
+            self.evaluation.final_evaluation = False  # the run resumes from here: its rows end at the checkpoint
+        elif self._due():
+            self.save()
+            self.last_saved = self.num_timesteps
+
+    def _on_step(self) -> bool:
+        return self.stopped_at is None

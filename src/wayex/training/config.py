@@ -93,12 +93,16 @@ class TrainConfig:
     """Evaluate every this many env steps."""
     eval_episodes: int = 10
     """Episodes per evaluation and placement (demo start/goal, current sigma)."""
+    checkpoint_freq: int | None = None
+    """Write a resumable checkpoint (model, replay buffer, rewarder, curriculum, RNG) every this many env steps (none: after every evaluation; 0: only on Ctrl-C). Removed when the run finishes."""
     eval_deterministic: bool = False
     """Evaluate the mean action. Off by default: from the demo's fixed start the deterministic policy gives the same episode every time, so its success rate is 0 or 1."""
     device: str = "auto"
     """torch device: auto (CUDA when present), cpu, cuda."""
     torch_threads: int | None = None
     """torch intra-op threads (None: torch's default)."""
+    fast_update: bool = False
+    """The optimised SAC update (fused Adam, no wasted critic gradients, one host sync per train() call): the same losses and parameters to float tolerance (not to the bit: fused Adam rounds differently); SAC-based methods and their optimizers (benchmarks/throughput.py)."""
     progress: bool = True
     """Show a progress bar."""
     extra: dict[str, Any] = field(default_factory=dict)
@@ -129,6 +133,8 @@ class TrainConfig:
         for name in ("steps", "batch_size", "buffer_size", "eval_freq", "eval_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.checkpoint_freq is not None and self.checkpoint_freq < 0:
+            raise ValueError(f"--checkpoint-freq must be >= 0 (0: only on Ctrl-C) or none, got {self.checkpoint_freq}")
         if self.far_bootstrap is None:
             object.__setattr__(self, "far_bootstrap", self.target != "reward")
         if self.learning_starts is None:

@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import json
+import shutil
+import signal
+import threading
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,12 +24,17 @@ from wayex.curriculum import ExpansionConfig, KnowledgeExpansionCallback, SigmaS
 from wayex.demo import Demonstration, load_demos, save_demos
 from wayex.errors import DemoError, RunFolderError
 from wayex.experts import record_demos
-from wayex.io import write_bytes_atomic, write_json_atomic, write_yaml_atomic
+from wayex.io import atomic_path, write_bytes_atomic, write_json_atomic, write_yaml_atomic
 from wayex.methods import FlatObservationPolicy, build_model, check_task, get_method, model_class, wrap_env
 from wayex.reward import WaypointRewardConfig, WaypointRewarder
 from wayex.tasks import get_task
-from wayex.training.callbacks import EvaluationCallback, ProgressCallback, WaypointLoggingCallback
+from wayex.training.callbacks import CheckpointCallback, EvaluationCallback, ProgressCallback, WaypointLoggingCallback
+import wayex.training.checkpoint as ckpt
+from wayex.training.checkpoint import (
+    Checkpoint, capture_rng, find_checkpoint, remove_checkpoints, remove_partial, restore_rng, write_checkpoint,
+)
 from wayex.training.config import TrainConfig
+from wayex.training.plots import read_evaluations
 
 CONFIG_FILE = "config.yaml"
 MODEL_FILE = "model.zip"
@@ -31,6 +42,7 @@ DEMO_FILE = "demo.npz"
 REWARDER_FILE = "rewarder_state.npz"
 CURRICULUM_FILE = "curriculum_state.json"
 SUMMARY_FILE = "summary.json"
+EVALUATIONS_FILE = "evaluations.csv"
 
 
 @dataclass(frozen=True)
@@ -40,6 +52,10 @@ class RunResult:
     run_dir: Path
     final_success_demo: float
     evaluations: list[dict[str, float]]
+    resumed_from_step: int | None = None
+    """The checkpoint's step count when the run was resumed (None: trained from step 0)."""
+    already_finished: bool = False
+    """True when :func:`resume_run` found the run finished and trained nothing."""
 
 
 def check_run_dir(config: TrainConfig) -> Path:
@@ -106,15 +122,116 @@ def train(config: TrainConfig) -> RunResult:
 
     Folder contents: ``config.yaml``, ``demo.npz`` (the demonstration used), ``model.zip``
     (SB3 format), ``rewarder_state.npz``, ``curriculum_state.json``, ``evaluations.csv``,
-    ``learning_curve.png``, ``summary.json`` and TensorBoard logs in ``tb/``.
+    ``learning_curve.png``, ``summary.json`` and TensorBoard logs in ``tb/``; while it trains,
+    also ``checkpoint/`` (see :mod:`wayex.training.checkpoint`), from which
+    :func:`resume_run` continues a run that was interrupted or killed.
 
     :param config: the run's configuration.
+    :raises KeyboardInterrupt: after Ctrl-C (or SIGTERM), once a checkpoint is saved.
     """
+    return _run(config, check_run_dir(config), resume=False)
+
+
+def resume_run(run_dir: str | Path, *, progress: bool | None = None) -> RunResult:
+    """Continue an interrupted run from its last complete checkpoint, with the settings of its ``config.yaml``.
+
+    A run killed before its first checkpoint starts again from step 0 in the same folder. A run
+    that already finished is not trained again: its result comes back with
+    ``already_finished=True``. What a resume restores, exactly or not, is listed in
+    ``docs/design.md`` ("What resume restores").
+
+    :param run_dir: the run folder.
+    :param progress: show the progress bar (None: as the run's config says).
+    :raises RunFolderError: if the folder holds no wayex run.
+    """
+    folder = Path(run_dir)
+    config = read_config(folder)
+    if progress is not None:
+        config = dataclasses.replace(config, progress=progress)
+    if is_finished(folder, config):
+        summary = read_summary(folder)
+        return RunResult(
+            run_dir=folder, final_success_demo=float(summary["final_success_demo"]),
+            evaluations=read_evaluations(folder / EVALUATIONS_FILE), already_finished=True,
+        )
+    return _run(config, folder, resume=True)
+
+
+def read_config(run_dir: str | Path) -> TrainConfig:
+    """The :class:`TrainConfig` saved in a run folder.
+
+    :param run_dir: the run folder.
+    :raises RunFolderError: if it has no readable ``config.yaml``.
+    """
+    import yaml
+
+    path = Path(run_dir) / CONFIG_FILE
+    if not path.is_file():
+        raise RunFolderError(f"{str(run_dir)!r} is not a wayex run folder: {CONFIG_FILE} is missing")
+    try:
+        return TrainConfig.from_dict(yaml.safe_load(path.read_text()))
+    except (yaml.YAMLError, TypeError, ValueError) as error:
+        raise RunFolderError(f"{str(path)!r} cannot be read as a wayex run config ({error})") from None
+
+
+def is_finished(run_dir: str | Path, config: TrainConfig) -> bool:
+    """Whether a run folder holds a run that trained its whole budget (not interrupted).
+
+    :param run_dir: the run folder.
+    :param config: its config.
+    """
+    path = Path(run_dir) / SUMMARY_FILE
+    if not path.is_file():
+        return False
+    try:
+        summary = json.loads(path.read_text())
+    except ValueError:
+        return False
+    return not summary.get("interrupted", True) and int(summary.get("timesteps", -1)) >= config.steps
+
+
+def _clear_outputs(run_dir: Path) -> None:
+    """Remove what an attempt killed before its first checkpoint wrote (it starts again from step 0)."""
+    for name in (EVALUATIONS_FILE, "learning_curve.png", SUMMARY_FILE, MODEL_FILE, REWARDER_FILE, CURRICULUM_FILE):
+        (run_dir / name).unlink(missing_ok=True)
+    if (run_dir / "tb").is_dir():
+        shutil.rmtree(run_dir / "tb")
+    remove_checkpoints(run_dir)
+
+
+@contextlib.contextmanager
+def _stop_on_signals(checkpointer: CheckpointCallback) -> Iterator[None]:
+    """While training: the first Ctrl-C (or SIGTERM) asks for a checkpoint and a clean stop, a second one aborts."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signal handlers belong to the main thread (a Ray worker runs trials in others)
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        if checkpointer.stop_requested:
+            raise KeyboardInterrupt("interrupted twice: stopped without a new checkpoint")
+        checkpointer.request_stop()
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def _run(config: TrainConfig, run_dir: Path, *, resume: bool) -> RunResult:
+    """The one code path of a run, fresh (``resume=False``) or continued from ``run_dir``'s checkpoint."""
     entry = get_task(config.task)
     spec = entry.spec
     method = get_method(config.method)
-    run_dir = check_run_dir(config)
-    demo, demos = resolve_demos(config)
+    if resume:
+        remove_partial(run_dir)
+    checkpoint = find_checkpoint(run_dir) if resume else None
+    if checkpoint is None:
+        demo, demos = resolve_demos(config)
+    else:  # the run's own demonstrations, start/goal demo first (as train() saved them)
+        demos = load_demos(run_dir / DEMO_FILE, task_id=config.task, feature_names=spec.feature_names)
+        demo = demos[0]
     demo.check_task(config.task, spec.feature_names)
     check_task(method, spec, config)
     train_env = entry.make_env(seed=config.seed)
@@ -127,12 +244,15 @@ def train(config: TrainConfig) -> RunResult:
         except DemoError:
             train_env.close()
             raise
-    run_dir.mkdir(parents=True, exist_ok=True)
     if config.torch_threads is not None:
         th.set_num_threads(config.torch_threads)
-    write_yaml_atomic(run_dir / CONFIG_FILE, config.to_dict())
-    # the demo that gives the start/goal comes first: load_run reads demonstration 0
-    save_demos(run_dir / DEMO_FILE, [demo] + [d for d in demos if d is not demo])
+    if checkpoint is None:
+        if resume:
+            _clear_outputs(run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        write_yaml_atomic(run_dir / CONFIG_FILE, config.to_dict())
+        # the demo that gives the start/goal comes first: load_run reads demonstration 0
+        save_demos(run_dir / DEMO_FILE, [demo] + [d for d in demos if d is not demo])
 
     train_env.set_placement("demo", demo.placement)
     rewarder: WaypointRewarder | None = None
@@ -147,56 +267,116 @@ def train(config: TrainConfig) -> RunResult:
         rewarder = build_rewarder(config, demo)
     wrapped = wrap_env(method, train_env, spec, rewarder)
     vec_env = DummyVecEnv([lambda: Monitor(wrapped)])
-    vec_env.seed(config.seed)
-    model: Any = build_model(method, config, vec_env, demos, tensorboard_log=str(run_dir / "tb"))
+    model: Any
+    if checkpoint is None:
+        vec_env.seed(config.seed)
+        model = build_model(method, config, vec_env, demos, tensorboard_log=str(run_dir / "tb"))
+    else:
+        model = _load_checkpoint(checkpoint, method, config, vec_env, rewarder, schedule, run_dir)
 
     eval_env = entry.make_env(seed=config.seed + 1)
-    callbacks: list[Any] = [
-        EvaluationCallback(
-            eval_env=eval_env,
-            policy=FlatObservationPolicy(model, spec.goal_layout) if method.goal_conditioned else None,
-            run_dir=run_dir,
-            eval_freq=config.eval_freq,
-            episodes=config.eval_episodes,
-            demo_placement=demo.placement,
-            schedule=schedule,
-            deterministic=config.eval_deterministic,
-            seed=config.seed * 1_000_003 + 17,
-            title=f"{config.run_name}",
-            on_evaluation=lambda: (_save_model(model, run_dir / MODEL_FILE), _save_state(run_dir, rewarder, schedule)),
-        ),
-        ProgressCallback(config.steps, schedule, enabled=config.progress),
-    ]
+    evaluation = EvaluationCallback(
+        eval_env=eval_env,
+        policy=FlatObservationPolicy(model, spec.goal_layout) if method.goal_conditioned else None,
+        run_dir=run_dir,
+        eval_freq=config.eval_freq,
+        episodes=config.eval_episodes,
+        demo_placement=demo.placement,
+        schedule=schedule,
+        deterministic=config.eval_deterministic,
+        seed=config.seed * 1_000_003 + 17,
+        title=f"{config.run_name}",
+        on_evaluation=lambda: (_save_model(model, run_dir / MODEL_FILE), _save_state(run_dir, rewarder, schedule)),
+    )
+    progress = ProgressCallback(config.steps, schedule, enabled=config.progress)
+    task_env = train_env.unwrapped
+
+    def save_checkpoint() -> None:
+        state = {
+            "rng": capture_rng(task_env=task_env, model=model),
+            "evaluation": evaluation.state_dict(),
+            "progress": progress.state_dict(),
+        }
+        write_checkpoint(run_dir, model=model, rewarder=rewarder, schedule=schedule, state=state)
+
+    checkpointer = CheckpointCallback(save=save_checkpoint, every=config.checkpoint_freq, evaluation=evaluation)
+    # the checkpointer comes first: at a rollout's start it sees the state before any other callback acts
+    callbacks: list[Any] = [checkpointer, evaluation, progress]
     if schedule is not None:
         callbacks.append(KnowledgeExpansionCallback(schedule))
     if rewarder is not None:
         callbacks.append(WaypointLoggingCallback(rewarder))
-    interrupted = False
-    try:
-        model.learn(total_timesteps=config.steps, callback=CallbackList(callbacks), tb_log_name="run", progress_bar=False)
-    except KeyboardInterrupt:
-        interrupted = True  # keep what was learned: save below, then let the interrupt through
-    _save_model(model, run_dir / MODEL_FILE)
+    if checkpoint is not None:
+        state = checkpoint.read_state()
+        evaluation.load_state_dict(state["evaluation"])
+        progress.load_state_dict(state["progress"])
+        restore_rng(state["rng"], task_env=task_env, model=model)
+    aborted = False
+    with _stop_on_signals(checkpointer):
+        try:
+            model.learn(
+                total_timesteps=config.steps - model.num_timesteps, callback=CallbackList(callbacks),
+                tb_log_name="run", reset_num_timesteps=checkpoint is None, progress_bar=False,
+            )
+        except KeyboardInterrupt:
+            aborted = True  # a second interrupt: keep the last complete checkpoint, save what was learned below
+    interrupted = aborted or checkpointer.stopped_at is not None
+    stopped = find_checkpoint(run_dir) if checkpointer.stopped_at is not None else None
+    if stopped is not None and stopped.timesteps == checkpointer.stopped_at:
+        # the checkpoint of the stop is the consistent state: make the run folder's model agree with it
+        with atomic_path(run_dir / MODEL_FILE, suffix=".zip") as tmp:
+            shutil.copyfile(stopped.path / ckpt.MODEL_FILE, tmp)
+    else:  # finished, or stopped before its first step (nothing to checkpoint)
+        _save_model(model, run_dir / MODEL_FILE)
     _save_state(run_dir, rewarder, schedule)
-    evaluations = callbacks[0].rows
+    timesteps = checkpointer.stopped_at if checkpointer.stopped_at is not None else int(model.num_timesteps)
+    evaluations = evaluation.rows
     summary = {
         "interrupted": interrupted,
         "run_name": config.run_name,
-        "timesteps": int(model.num_timesteps),
+        "timesteps": timesteps,
         "final_success_demo": evaluations[-1]["success_demo"],
         "final_success_sigma": evaluations[-1]["success_sigma"],
         "steps_to_80pct_demo": steps_to_success(evaluations, 0.8),
         "final_sigma": schedule.sigma if schedule else 0.0,
-        "best_waypoint": callbacks[0].best_waypoint,
+        "best_waypoint": evaluation.best_waypoint,
         "num_waypoints": demo.num_states,
         "wall_time_s": evaluations[-1]["wall_time"],
+        "resumed_from_step": checkpoint.timesteps if checkpoint is not None else None,
     }
     write_json_atomic(run_dir / SUMMARY_FILE, summary)
+    if not interrupted:
+        remove_checkpoints(run_dir)  # it holds the replay buffer; a finished run is never resumed
     vec_env.close()
     eval_env.close()
     if interrupted:
-        raise KeyboardInterrupt(f"training interrupted at step {model.num_timesteps}; model saved in {run_dir}")
-    return RunResult(run_dir=run_dir, final_success_demo=summary["final_success_demo"], evaluations=evaluations)
+        raise KeyboardInterrupt(
+            f"training interrupted at step {timesteps}; resume with `wayex train --resume {run_dir}`"
+        )
+    return RunResult(
+        run_dir=run_dir, final_success_demo=summary["final_success_demo"], evaluations=evaluations,
+        resumed_from_step=summary["resumed_from_step"],
+    )
+
+
+def _load_checkpoint(
+    checkpoint: Checkpoint, method: Any, config: TrainConfig, vec_env: Any,
+    rewarder: WaypointRewarder | None, schedule: SigmaSchedule | None, run_dir: Path,
+) -> Any:
+    """The model, its replay buffer and the rewarder and curriculum state of a checkpoint."""
+    cls = model_class(method, config.algo)
+    # force_reset (SB3's default with an env): the env starts a new episode, see docs/design.md
+    model = cls.load(checkpoint.path / ckpt.MODEL_FILE, env=vec_env, device=config.device)
+    model.load_replay_buffer(checkpoint.path / ckpt.BUFFER_FILE, truncate_last_traj=True)
+    model.tensorboard_log = str(run_dir / "tb")  # the folder may have moved since
+    if rewarder is not None:
+        if not checkpoint.has(ckpt.REWARDER_FILE):
+            raise RunFolderError(f"{str(checkpoint.path)!r} has no rewarder state: it was not written by a WayEx run")
+        with np.load(checkpoint.path / ckpt.REWARDER_FILE) as data:
+            rewarder.load_state_dict(dict(data))
+    if schedule is not None and checkpoint.has(ckpt.CURRICULUM_FILE):
+        schedule.load_state_dict(json.loads((checkpoint.path / ckpt.CURRICULUM_FILE).read_text()))
+    return model
 
 
 def steps_to_success(evaluations: list[dict[str, float]], level: float, key: str = "success_demo") -> int | None:

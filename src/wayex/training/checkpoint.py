@@ -1,0 +1,249 @@
+"""Resumable checkpoints of a training run: written whole or not at all, found again after a crash.
+
+A checkpoint is the folder ``<run>/checkpoint/``:
+
+=========================  ================================================================
+``model.zip``              the SB3 model (weights, optimisers, entropy coefficient, counters)
+``replay_buffer.pkl``      SB3's pickled replay buffer (demo transitions, waypoint values, MC returns)
+``rewarder_state.npz``     the waypoint thresholds, miss and growth counters (WayEx only)
+``curriculum_state.json``  sigma and the open episode window of Eq. 4 (with expansion on)
+``state.pkl``              RNG states and the callbacks' rows and counters
+``manifest.json``          written last: the step count and every file's size
+=========================  ================================================================
+
+It is assembled in a temporary folder beside it and renamed into place; the previous checkpoint
+is moved to ``checkpoint.old/`` first and removed once the new one is in place. A folder whose
+manifest is missing, or whose files do not match the sizes the manifest lists, is never loaded,
+so a crash at any moment leaves either the new checkpoint or the previous one to resume from.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import random
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+
+from wayex.io import write_bytes_atomic
+
+CHECKPOINT_DIR = "checkpoint"
+PREVIOUS_DIR = "checkpoint.old"
+PARTIAL_PREFIX = ".checkpoint.partial"
+MANIFEST_FILE = "manifest.json"
+MODEL_FILE = "model.zip"
+BUFFER_FILE = "replay_buffer.pkl"
+REWARDER_FILE = "rewarder_state.npz"
+CURRICULUM_FILE = "curriculum_state.json"
+STATE_FILE = "state.pkl"
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """A complete checkpoint found in a run folder.
+
+    :param path: its folder.
+    :param timesteps: the env steps the model had taken when it was written.
+    :param files: the files it holds (name -> size in bytes), from its manifest.
+    """
+
+    path: Path
+    timesteps: int
+    files: dict[str, int]
+
+    def has(self, name: str) -> bool:
+        """Whether the checkpoint holds ``name``.
+
+        :param name: a file name such as :data:`REWARDER_FILE`.
+        """
+        return name in self.files
+
+    def read_state(self) -> dict[str, Any]:
+        """The pickled RNG and callback state (``state.pkl``)."""
+        with open(self.path / STATE_FILE, "rb") as handle:
+            return pickle.load(handle)
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:  # some file systems do not open folders; the rename is still atomic
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _fsync_file(path: Path) -> None:
+    with open(path, "rb+") as handle:
+        os.fsync(handle.fileno())
+
+
+def write_checkpoint(
+    run_dir: Path,
+    *,
+    model: Any,
+    rewarder: Any | None,
+    schedule: Any | None,
+    state: dict[str, Any],
+) -> Path:
+    """Write a complete checkpoint of a run into ``run_dir/checkpoint/``, replacing the previous one.
+
+    Call it only where the model, its buffer and its step count agree (between two SB3 rollouts,
+    see :class:`~wayex.training.callbacks.CheckpointCallback`).
+
+    :param run_dir: the run folder.
+    :param model: the SB3 model (an off-policy algorithm with a replay buffer).
+    :param rewarder: the waypoint rewarder, or None for the methods without one.
+    :param schedule: the knowledge-expansion state, or None with expansion off.
+    :param state: RNG and callback state, pickled into ``state.pkl``.
+    :return: the checkpoint folder.
+    """
+    partial = run_dir / f"{PARTIAL_PREFIX}-{os.getpid()}"
+    if partial.exists():
+        shutil.rmtree(partial)
+    partial.mkdir(parents=True)
+    model.save(partial / MODEL_FILE)
+    model.save_replay_buffer(partial / BUFFER_FILE)
+    if rewarder is not None:
+        with open(partial / REWARDER_FILE, "wb") as handle:
+            np.savez(handle, **rewarder.state_dict())
+    if schedule is not None:
+        (partial / CURRICULUM_FILE).write_text(json.dumps(schedule.state_dict()))
+    with open(partial / STATE_FILE, "wb") as handle:
+        pickle.dump(state, handle, protocol=pickle.HIGHEST_PROTOCOL)
+    files = {}
+    for path in sorted(partial.iterdir()):
+        _fsync_file(path)
+        files[path.name] = path.stat().st_size
+    manifest = {"format": FORMAT_VERSION, "timesteps": int(model.num_timesteps), "files": files}
+    # the manifest is the last file written: a folder without it is incomplete
+    write_bytes_atomic(partial / MANIFEST_FILE, lambda handle: handle.write(json.dumps(manifest, indent=2).encode()))
+    _fsync_dir(partial)
+
+    final, previous = run_dir / CHECKPOINT_DIR, run_dir / PREVIOUS_DIR
+    if previous.exists():
+        shutil.rmtree(previous)
+    if final.exists():
+        os.replace(final, previous)  # from here until the next rename, checkpoint.old is the one to load
+    os.replace(partial, final)
+    _fsync_dir(run_dir)
+    if previous.exists():
+        shutil.rmtree(previous)
+    return final
+
+
+def _read_complete(folder: Path) -> Checkpoint | None:
+    try:
+        manifest = json.loads((folder / MANIFEST_FILE).read_text())
+        files = {str(k): int(v) for k, v in manifest["files"].items()}
+        timesteps = int(manifest["timesteps"])
+        if int(manifest["format"]) != FORMAT_VERSION:
+            return None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+    for name, size in files.items():
+        path = folder / name
+        if not path.is_file() or path.stat().st_size != size:
+            return None
+    if MODEL_FILE not in files or BUFFER_FILE not in files or STATE_FILE not in files:
+        return None
+    return Checkpoint(path=folder, timesteps=timesteps, files=files)
+
+
+def find_checkpoint(run_dir: str | Path) -> Checkpoint | None:
+    """The checkpoint to resume a run from, or None where no complete one exists.
+
+    ``checkpoint/`` is preferred; ``checkpoint.old/`` is used only when a crash left the new
+    one missing or incomplete. Half-written folders (``.checkpoint.partial-*``) are never read.
+
+    :param run_dir: the run folder.
+    """
+    folder = Path(run_dir)
+    for name in (CHECKPOINT_DIR, PREVIOUS_DIR):
+        found = _read_complete(folder / name)
+        if found is not None:
+            return found
+    return None
+
+
+def remove_checkpoints(run_dir: Path) -> None:
+    """Delete every checkpoint folder of a run, complete or partial (a finished run needs none).
+
+    :param run_dir: the run folder.
+    """
+    for path in run_dir.iterdir() if run_dir.is_dir() else ():
+        if path.is_dir() and (path.name in (CHECKPOINT_DIR, PREVIOUS_DIR) or path.name.startswith(PARTIAL_PREFIX)):
+            shutil.rmtree(path)
+
+
+def remove_partial(run_dir: Path) -> None:
+    """Delete the half-written checkpoint folders a killed run left behind.
+
+    :param run_dir: the run folder.
+    """
+    for path in run_dir.iterdir() if run_dir.is_dir() else ():
+        if path.is_dir() and path.name.startswith(PARTIAL_PREFIX):
+            shutil.rmtree(path)
+
+
+def _generator_state(generator: Any) -> dict[str, Any] | None:
+    return None if generator is None else generator.bit_generator.state
+
+
+def _generator_from(state: dict[str, Any]) -> np.random.Generator:
+    bit_generator = getattr(np.random, state["bit_generator"])()  # PCG64 for default_rng and Gymnasium
+    bit_generator.state = state
+    return np.random.Generator(bit_generator)
+
+
+def capture_rng(*, task_env: Any, model: Any) -> dict[str, Any]:
+    """The random-number state a resumed run continues from.
+
+    Python's ``random``, NumPy's global generator (SB3's replay sampling, action noise), torch's
+    CPU and CUDA generators (SAC's action sampling, minibatch noise), the training task env's
+    placement generator and Gymnasium ``np_random``, and the model's action-space generator
+    (random actions before ``learning_starts``).
+
+    :param task_env: the unwrapped training :class:`~wayex.tasks.TaskEnv`.
+    :param model: the SB3 model.
+    """
+    return {
+        "python": random.getstate(),
+        "numpy": np.random.get_state(),
+        "torch": th.get_rng_state(),
+        "cuda": th.cuda.get_rng_state_all() if th.cuda.is_available() else None,
+        "placement": _generator_state(getattr(task_env, "_placement_rng", None)),
+        "env_np_random": _generator_state(getattr(task_env, "_np_random", None)),
+        "action_space": _generator_state(getattr(model.action_space, "_np_random", None)),
+    }
+
+
+def restore_rng(state: dict[str, Any], *, task_env: Any, model: Any) -> None:
+    """Put back what :func:`capture_rng` saved.
+
+    :param state: its output.
+    :param task_env: the unwrapped training task env of the resumed run.
+    :param model: the resumed SB3 model.
+    """
+    random.setstate(state["python"])
+    np.random.set_state(state["numpy"])
+    th.set_rng_state(state["torch"])
+    if state.get("cuda") is not None and th.cuda.is_available() and len(state["cuda"]) == th.cuda.device_count():
+        th.cuda.set_rng_state_all(state["cuda"])
+    if state.get("placement") is not None:
+        task_env._placement_rng = _generator_from(state["placement"])
+    if state.get("env_np_random") is not None:
+        task_env._np_random = _generator_from(state["env_np_random"])
+    if state.get("action_space") is not None:
+        model.action_space._np_random = _generator_from(state["action_space"])

@@ -1,0 +1,113 @@
+"""Sweep files: what they accept, what they refuse (with a message naming the key), the cells they give."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from wayex.errors import ConfigError
+from wayex.experiments import EPOCH_STEPS, PAPER_TASKS, load_sweep, parse_sweep
+from wayex.experiments.sweep import check_tasks
+from wayex.tasks import task_ids
+
+SWEEPS = Path(__file__).resolve().parents[2] / "sweeps"
+BASE = {"tasks": ["door-open"], "methods": ["wayex", "sac-sparse"], "seeds": [0, 1], "steps": 1000}
+
+
+def test_cells_are_named_deterministically_and_carry_their_settings(tmp_path):
+    spec = parse_sweep({**BASE, "name": "demo", "methods": ["wayex", {"method": "sac-rb", "batch_size": 64}],
+                        "demos": 100, "overrides": {"eval_freq": 500}})
+    cells = spec.cells(tmp_path)
+    assert [c.name for c in cells] == [
+        "door-open__wayex-bound__s0", "door-open__wayex-bound__s1", "door-open__sac-rb-d100__s0", "door-open__sac-rb-d100__s1",
+    ]
+    assert [c.name for c in spec.cells(tmp_path)] == [c.name for c in cells]
+    rb = cells[2].config
+    assert (rb.demos, rb.batch_size, rb.eval_freq, rb.steps, rb.seed, rb.torch_threads) == (100, 64, 500, 1000, 0, 1)
+    assert cells[0].config.demos == 1  # WayEx learns from one state-only demo whatever `demos` says
+    assert Path(rb.out) == (tmp_path / cells[2].name).resolve() and rb.extra["label"] == "sac-rb-d100"
+
+
+def test_epochs_are_40k_steps_and_labels_name_the_folders(tmp_path):
+    data = {key: value for key, value in BASE.items() if key != "steps"}
+    spec = parse_sweep({**data, "epochs": 0.5, "methods": [{"method": "wayex", "label": "ours", "target": "reward"}]})
+    assert spec.steps == EPOCH_STEPS // 2
+    cell = spec.cells(tmp_path)[0]
+    assert cell.name == "door-open__ours__s0" and cell.config.target == "reward"
+
+
+def test_smoke_shrinks_the_budget_and_keeps_its_own_root():
+    spec = parse_sweep({**BASE, "name": "big", "smoke": {"steps": 300, "seeds": [0], "overrides": {"eval_freq": 100}}})
+    smoke = spec.smoked()
+    assert (smoke.name, smoke.steps, smoke.seeds, smoke.overrides["eval_freq"]) == ("big-smoke", 300, (0,), 100)
+    assert len(smoke.cells(Path("."))) == 2 and len(spec.cells(Path("."))) == 4
+
+
+def test_a_method_can_run_on_some_tasks_only():
+    spec = parse_sweep({**BASE, "tasks": ["door-open", "pick-and-place"], "seeds": [0],
+                        "methods": ["wayex", {"method": "her", "tasks": ["pick-and-place"]}]})
+    assert [c.name for c in spec.cells(Path("."))] == [
+        "door-open__wayex-bound__s0", "pick-and-place__wayex-bound__s0", "pick-and-place__her__s0"]
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"colour": "red"}, r"unknown sweep keys \['colour'\]"),
+    ({"epochs": 2}, "exactly one of them"),
+    ({"steps": 0}, "steps must be a positive integer"),
+    ({"seeds": [0, 0]}, "seeds: .* distinct"),
+    ({"seeds": ["a"]}, "seeds: must be a list of integers"),
+    ({"methods": ["sac-magic"]}, "unknown method 'sac-magic'"),
+    ({"methods": "wayex"}, "methods: must be a list"),
+    ({"methods": [{"label": "x"}]}, "a mapping with a 'method' key"),
+    ({"methods": ["wayex", "wayex"]}, "distinct labels"),
+    ({"methods": [{"method": "wayex", "label": "a/b"}]}, "label 'a/b'"),
+    ({"methods": [{"method": "wayex", "tasks": ["assembly"]}]}, "not in the sweep's tasks"),
+    ({"overrides": {"batch_sise": 64}}, "unknown option 'batch_sise'"),
+    ({"overrides": {"seed": 3}}, "'seed' is set by the sweep itself"),
+    ({"overrides": {"gamma": 2.0}}, r"cell door-open / wayex / seed 0: --gamma must be in \(0, 1\)"),
+    ({"demos": 0}, "demos: must be >= 1"),
+    ({"smoke": {"budget": 3}}, r"smoke: unknown keys \['budget'\]"),
+    ({"tasks": []}, "tasks: give at least one"),
+])
+def test_bad_sweeps_are_refused_with_the_key_named(change, message):
+    with pytest.raises(ConfigError, match=message):
+        parse_sweep({**BASE, **change})
+
+
+def test_a_missing_key_a_missing_file_and_bad_yaml(tmp_path):
+    with pytest.raises(ConfigError, match="needs 'seeds'"):
+        parse_sweep({"tasks": ["door-open"], "methods": ["wayex"], "steps": 10})
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_sweep(tmp_path / "nope.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("tasks: [door-open\nmethods: wayex\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_sweep(bad)
+    bad.write_text("- just\n- a list\n")
+    with pytest.raises(ConfigError, match="bad.yaml: a sweep file is a mapping"):
+        load_sweep(bad)
+
+
+def test_unknown_task_ids_are_refused_when_the_sweep_runs():
+    spec = parse_sweep({**BASE, "tasks": ["door-open", "no-such-task"]})  # reading the file does not need the task
+    with pytest.raises(ConfigError, match=r"unknown task ids \['no-such-task'\]"):
+        check_tasks(spec)
+
+
+@pytest.mark.parametrize("path", sorted(SWEEPS.glob("*.yaml")), ids=lambda p: p.stem)
+def test_bundled_sweeps_parse_and_name_known_or_paper_tasks(path):
+    spec = load_sweep(path)
+    assert spec.name == path.stem and len(spec.seeds) >= 2
+    for task in spec.tasks:
+        assert task in task_ids() or task in PAPER_TASKS, task
+    smoke = spec.smoked()
+    assert smoke.steps <= 5000 and len(smoke.cells(Path("."))) <= 30  # minutes, not hours
+
+
+def test_the_three_paper_sweeps_are_bundled():
+    names = {p.stem for p in SWEEPS.glob("*.yaml")}
+    assert {"fig4_no_action_methods", "fig5_one_demo", "fig6_hundred_demos"} <= names
+    fig6 = load_sweep(SWEEPS / "fig6_hundred_demos.yaml")
+    demos = {c.label: c.config.demos for c in fig6.cells(Path("."))}
+    assert demos["wayex-bound"] == 1 and all(n == 100 for label, n in demos.items() if label != "wayex-bound")
