@@ -10,7 +10,8 @@ entries of tasks not measured this time; an expert that raises is saved with its
     python benchmarks/expert_success.py --all                 # and every metaworld/<env-name>
     python benchmarks/expert_success.py --tasks door-open metaworld/reach-v3 --episodes 20
 
-About 1-2 s per task and 50 episodes for Meta-World on one core (OMP_NUM_THREADS=1).
+Seconds per task and 50 episodes for Meta-World and Fetch, about a minute for robosuite, on one core
+(OMP_NUM_THREADS=1); each entry of the JSON records its own time.
 """
 
 from __future__ import annotations

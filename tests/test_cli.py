@@ -157,17 +157,19 @@ def test_tasks_lists_each_task_with_sizes_features_and_measured_expert_success()
     assert "peg_head_minus_goal_y" in block and "metaworld/" not in out
 
 
-def test_tasks_all_adds_every_metaworld_env_quickly():
-    import time
+def test_tasks_all_adds_every_metaworld_env_without_building_their_simulators(monkeypatch, capsys):
+    from wayex import cli
+    from wayex.tasks import metaworld
 
-    start = time.perf_counter()
-    result = wayex("tasks", "--all")
-    elapsed = time.perf_counter() - start
-    assert result.returncode == 0, result.stderr
+    def no_simulator(*args, **kwargs):
+        raise AssertionError("`wayex tasks --all` built a simulator; it should read expert_success.json")
+
+    monkeypatch.setattr(metaworld, "MetaWorldTaskEnv", no_simulator)
+    assert cli.main(["tasks", "--all"]) == 0
+    result = subprocess.CompletedProcess([], 0, stdout=capsys.readouterr().out, stderr="")
     lines = [line for line in result.stdout.splitlines() if line.startswith("metaworld/")]
     assert len(lines) == 50 and "metaworld/reach-v3: " in result.stdout
     assert "object2_minus_object_x" in _task_block(result.stdout, "metaworld/hammer-v3")
-    assert elapsed < 10.0  # read from expert_success.json, not by building 50 simulators (~10 s)
 
 
 def test_tasks_lists_failed_and_unmeasured_experts_as_such(tmp_path, monkeypatch, capsys):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -77,7 +76,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.resume is None:
         if args.task is None:
             raise WayexError("wayex train needs a task id (see `wayex tasks`), or --resume RUN_DIR to continue a run")
-        config = dataclass_from_args(TrainConfig, args)
+        progress = {} if args.progress is not None else {"progress": TrainConfig.progress}
+        config = dataclass_from_args(TrainConfig, args, **progress)
         result = train(config)
     else:
         from wayex.training.run import read_config
@@ -92,7 +92,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         if given:
             options = ", ".join("--" + name.replace("_", "-") for name in given)
             raise WayexError(f"--resume continues a run with the settings of its config.yaml; drop {options}")
-        result = resume_run(args.resume, progress=args.progress)
+        result = resume_run(args.resume, progress=args.progress)  # None (neither flag given): as the run was started
         if result.already_finished:
             print("the run had already finished: nothing to resume")
         elif result.resumed_from_step is not None:
@@ -188,8 +188,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     spec = load_sweep(args.sweep)
     root = args.root or default_root(spec.smoked() if args.smoke else spec)
     total = len((spec.smoked() if args.smoke else spec).cells(root))
+    at_once = "as many at once as the cluster has CPUs" if args.address else f"{args.workers} at once"
     print(f"sweep {spec.name}{' (smoke)' if args.smoke else ''}: {total} cells under {root}, engine {args.engine}, "
-          f"{args.workers} at once", flush=True)
+          f"{at_once}", flush=True)
     seen: list[CellOutcome] = []
 
     def progress(outcome: CellOutcome) -> None:
@@ -260,7 +261,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
                        help="continue an interrupted run from its last checkpoint, with the settings of its config.yaml")
     add_dataclass_options(train, TrainConfig, skip={"task"})
-    train.set_defaults(func=_cmd_train)
+    # no --progress/--no-progress given: None, so that --resume keeps the run's own setting
+    train.set_defaults(func=_cmd_train, progress=None)
 
     evaluate = sub.add_parser("eval", help="evaluate a trained run folder")
     evaluate.add_argument("run_dir", type=Path)

@@ -97,6 +97,8 @@ class KnowledgeExpansionCallback(BaseCallback):
         self.schedule = schedule
 
     def _on_training_start(self) -> None:
+        # too late for learn()'s first episode (SB3 resets the env before this): the run sets sigma
+        # on its env before learn(); this keeps an env given from elsewhere in step
         self.training_env.env_method("set_sigma", self.schedule.sigma)
 
     def _on_step(self) -> bool:

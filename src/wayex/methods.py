@@ -186,6 +186,27 @@ def model_class(method: MethodSpec, algo: str = "sac") -> type:
     return SAC
 
 
+def training_class(method: MethodSpec, config: Any) -> type:
+    """The class a run trains, saves and loads with: :func:`model_class`, or SB3's SAC's fast-update twin.
+
+    ``--fast-update`` trains the plain-SAC methods with
+    :class:`~wayex.algorithms.sac_loop.CriticTargetSAC` (SB3's SAC has no fast loop). Building,
+    resuming and loading a run all go through here, so that a resumed run keeps the update it was
+    started with rather than falling back to SB3's SAC.
+
+    :param method: a registered method.
+    :param config: the run's :class:`~wayex.training.TrainConfig` (its ``algo`` and ``fast_update``).
+    """
+    cls = model_class(method, config.algo)
+    if getattr(config, "fast_update", False):
+        from stable_baselines3 import SAC
+
+        from wayex.algorithms.sac_loop import CriticTargetSAC
+
+        return CriticTargetSAC if cls is SAC else cls
+    return cls
+
+
 def wrap_env(method: MethodSpec, env: gym.Env, task: TaskSpec, rewarder: Any | None = None) -> gym.Env:
     """The training env of a method: the task env with the method's reward and observation view.
 
@@ -264,10 +285,12 @@ def algorithm_kwargs(method: MethodSpec, config: Any, algo: str) -> dict[str, An
     if getattr(config, "fast_update", False):
         from wayex.algorithms.fast_update import with_fused_adam
 
-        # fused Adam pays for every algorithm; the rest of the fast update is the shared SAC loop's
-        kwargs["policy_kwargs"] = with_fused_adam(kwargs["policy_kwargs"])
         if algo == "sac" and not method.pretraining:
+            # the shared SAC loop's fast update, fused Adam included (CriticTargetSAC sets it)
             kwargs["fast_update"] = True
+        else:
+            # the other algorithms have no fast loop: fused Adam is all of theirs
+            kwargs["policy_kwargs"] = with_fused_adam(kwargs["policy_kwargs"])
     if method.goal_conditioned:
         from stable_baselines3 import HerReplayBuffer
 
@@ -287,16 +310,9 @@ def build_model(method: MethodSpec, config: Any, env: Any, demos: Sequence[Demon
     :param demos: the run's demonstrations (the methods that read transitions use them all).
     :param tensorboard_log: TensorBoard folder.
     """
-    cls = model_class(method, config.algo)
+    cls = training_class(method, config)
     policy = "MultiInputPolicy" if method.goal_conditioned else "MlpPolicy"
     kwargs = algorithm_kwargs(method, config, config.algo)
-    if kwargs.get("fast_update"):
-        from stable_baselines3 import SAC
-
-        from wayex.algorithms.sac_loop import CriticTargetSAC
-
-        # SB3's SAC has no fast loop; CriticTargetSAC is SAC's update, and its model loads as SAC's
-        cls = CriticTargetSAC if cls is SAC else cls
     if method.learns_from_demo_transitions:
         # room for the demo transitions next to the online ones: with --buffer-size >= --steps none is overwritten
         kwargs["buffer_size"] += sum(len(demo.actions) for demo in demos if demo.actions is not None)

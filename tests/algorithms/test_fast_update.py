@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import pytest
 import torch as th
@@ -11,9 +13,10 @@ from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from wayex.algorithms import WayExSAC
-from wayex.algorithms.fast_update import DeviceLog, soft_update, with_fused_adam
+from wayex.algorithms.fast_update import soft_update, with_fused_adam
 from wayex.algorithms.mcac import MCACSAC
 from wayex.algorithms.sac_loop import CriticTargetSAC
+from wayex.algorithms.train_log import DeviceLog, HostLog
 
 NET = dict(net_arch=[32, 32])
 BATCH = 64
@@ -202,8 +205,64 @@ def test_train_config_fast_update_reaches_every_sac_based_method(point_env):
     for name, algo, shared_loop in (("sac-sparse", "sac", True), ("sac-mcac", "sac", True), ("wayex", "sac", True),
                                     ("wayex", "td3", False), ("awac", "sac", False)):
         kwargs = algorithm_kwargs(get_method(name), config, algo)
-        assert kwargs["policy_kwargs"]["optimizer_kwargs"] == {"fused": True}, name
         assert kwargs.get("fast_update", False) is shared_loop, (name, algo)
+        # fused Adam is set in one place: by CriticTargetSAC for the shared loop, here for the others
+        assert kwargs["policy_kwargs"].get("optimizer_kwargs") == (None if shared_loop else {"fused": True}), name
     assert "optimizer_kwargs" not in algorithm_kwargs(get_method("wayex"), TrainConfig(steps=100), "sac")["policy_kwargs"]
     model = build_model(get_method("sac-sparse"), config, DummyVecEnv([lambda: point_env]), [], tensorboard_log=None)
     assert type(model) is CriticTargetSAC and model.fast_update
+    assert model.policy_kwargs["optimizer_kwargs"] == {"fused": True}
+    assert all(opt.param_groups[0]["fused"] for opt in (model.actor.optimizer, model.critic.optimizer, model.ent_coef_optimizer))
+
+
+@pytest.mark.parametrize("name", ["sac", "wayex-bound", "mcac"])
+def test_the_fast_update_reads_what_it_logs_once_per_train_call(point_env, name, monkeypatch):
+    # on an accelerator each .item() waits for the device: the fast loop keeps the losses and the
+    # WayEx/MCAC statistics as tensors and reads them in one transfer when train() ends
+    cls, options = VARIANTS[name]
+    counts = {}
+    for label, kwargs in (("reference", {}), ("fast", {"fast_update": True})):
+        model = build(cls, options, point_env, **kwargs)
+        reads = {"item": 0, "item_in_wayex": 0, "cpu": 0}
+        item, cpu = th.Tensor.item, th.Tensor.cpu
+
+        def counted_item(tensor, _item=item):
+            reads["item"] += 1
+            # the reference's unfused Adam reads its step counts too: the logging reads are wayex's
+            reads["item_in_wayex"] += "wayex" in sys._getframe(1).f_code.co_filename
+            return _item(tensor)
+
+        def counted_cpu(tensor, *args, _cpu=cpu, **kw):
+            reads["cpu"] += 1
+            return _cpu(tensor, *args, **kw)
+
+        with monkeypatch.context() as patch:
+            patch.setattr(th.Tensor, "item", counted_item)
+            patch.setattr(th.Tensor, "cpu", counted_cpu)
+            model.train(gradient_steps=3, batch_size=BATCH)
+        counts[label] = reads
+        logged = {k for k in model.logger.name_to_value if k.startswith(("train/", "wayex/", "mcac/"))}
+        counts[label + "_keys"] = logged
+    per_update = {"sac": 4, "wayex-bound": 7, "mcac": 6}[name]  # losses and coefficient, plus the statistics
+    assert counts["reference"]["item_in_wayex"] == 3 * per_update
+    assert counts["reference"]["cpu"] == 0
+    assert counts["fast"] == {"item": 0, "item_in_wayex": 0, "cpu": 1}
+    assert counts["fast_keys"] == counts["reference_keys"]
+    assert len(counts["fast_keys"]) == per_update + 2  # and train/n_updates, train/learning_rate
+
+
+def test_host_and_device_logs_agree_and_sb3s_keys_come_first():
+    from stable_baselines3.common.logger import configure
+
+    from wayex.algorithms.train_log import record_means
+
+    host, device = HostLog(), DeviceLog()
+    for log in (host, device):
+        for value in (0.1, 0.25, 1e-3):
+            log.append("wayex/x", th.tensor(value))
+            log.append("train/critic_loss", th.tensor([2 * value]))
+    assert host.means() == device.means()
+    assert list(host.means()) == ["wayex/x", "train/critic_loss"]
+    logger = configure(None, [])
+    record_means(logger, host.means(), first=("train/ent_coef", "train/critic_loss"))
+    assert list(logger.name_to_value) == ["train/critic_loss", "wayex/x"]

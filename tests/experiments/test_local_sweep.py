@@ -4,13 +4,20 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import shutil
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
+import yaml
 
 from wayex.cli import main
 from wayex.experiments import parse_sweep, run_sweep
 from wayex.experiments.summary import CELLS_FILE, SUMMARY_FILE
+from wayex.training.checkpoint import CHECKPOINT_DIR, MANIFEST_FILE, find_checkpoint
 
 pytestmark = pytest.mark.integration
 
@@ -83,3 +90,34 @@ def test_the_cli_names_unknown_tasks_before_running_anything(tmp_path):
     sweep.write_text("tasks: [door-open, no-such-task]\nmethods: [wayex]\nseeds: [0]\nsteps: 10\n")
     assert main(["sweep", str(sweep), "--root", str(tmp_path / "root")]) == 2
     assert not any((tmp_path / "root").glob("*__*"))
+
+
+def test_ctrl_c_checkpoints_the_running_cells_and_the_next_sweep_resumes_them_from_there(tmp_path):
+    sweep = {**SWEEP, "name": "ctrl-c", "steps": 600, "methods": ["wayex", "sac-sparse"]}
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(sweep))
+    root = tmp_path / "root"
+    wayex_cell = root / "door-open__wayex-bound__s0"
+    # its own session: the Ctrl-C goes to the sweep and its cells' processes, as a terminal's does
+    process = subprocess.Popen(
+        [sys.executable, "-m", "wayex", "sweep", str(tmp_path / "s.yaml"), "--root", str(root), "--workers", "2"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env={**os.environ, "OMP_NUM_THREADS": "1"}, start_new_session=True,
+    )
+    deadline = time.time() + 180
+    while not (wayex_cell / CHECKPOINT_DIR / MANIFEST_FILE).is_file():  # the checkpoint after the evaluation at 200
+        assert process.poll() is None and time.time() < deadline, process.stdout.read().decode() if process.poll() is not None else ""
+        time.sleep(0.05)
+    os.killpg(process.pid, signal.SIGINT)
+    output = process.communicate(timeout=120)[0].decode()
+    assert process.returncode == 130, output
+    checkpoint = find_checkpoint(wayex_cell)
+    assert checkpoint is not None and 200 <= checkpoint.timesteps < 600, output
+    assert json.loads((wayex_cell / "summary.json").read_text())["interrupted"] is True
+    assert {r["status"] for r in _summary(root)} == {"interrupted"}
+
+    outcomes = run_sweep(parse_sweep(sweep), root=root, workers=2)
+    assert [(o.status, o.timesteps) for o in outcomes] == [("resumed", 600), ("resumed", 600)]
+    summary = json.loads((wayex_cell / "summary.json").read_text())
+    assert summary["resumed_from_step"] == checkpoint.timesteps and summary["interrupted"] is False
+    with open(wayex_cell / "evaluations.csv", newline="") as handle:
+        assert [int(float(r["timesteps"])) for r in csv.DictReader(handle)] == [0, 200, 400, 600]
+    assert not (wayex_cell / CHECKPOINT_DIR).exists()

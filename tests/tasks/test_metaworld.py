@@ -2,7 +2,6 @@ from __future__ import annotations
 
 import csv
 
-import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env

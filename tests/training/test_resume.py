@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import os
 import shutil
@@ -17,10 +18,14 @@ import pytest
 import torch
 
 from wayex.cli import main
+from wayex.demo import load_demos, save_demos
 from wayex.errors import RunFolderError
+from wayex.tasks.base import TaskEnv
 from wayex.training import TrainConfig, resume_run, train
+from wayex.training.callbacks import CheckpointCallback, EvaluationCallback
 from wayex.training.checkpoint import (
-    CHECKPOINT_DIR, MANIFEST_FILE, PREVIOUS_DIR, capture_rng, find_checkpoint, restore_rng, write_checkpoint,
+    CHECKPOINT_DIR, MANIFEST_FILE, PARTIAL_PREFIX, PREVIOUS_DIR, capture_rng, find_checkpoint, recover_partial,
+    restore_rng, write_checkpoint,
 )
 
 TINY = dict(learning_starts=160, waypoint_warmup_steps=50, eval_freq=200, eval_episodes=1, batch_size=32,
@@ -173,10 +178,16 @@ def test_a_run_killed_before_its_first_checkpoint_starts_again_in_its_folder(tmp
     train(TrainConfig(out=str(out), steps=400, seed=1, **TINY))
     (out / "summary.json").unlink()  # as if killed before any checkpoint (a finished run keeps none)
     assert find_checkpoint(out) is None
+    # the run's own demo is the one it starts again with (not one recorded anew from config.demo)
+    demo = load_demos(out / "demo.npz")[0]
+    shorter = dataclasses.replace(demo, states=demo.states[:-5], actions=None, observations=None)
+    save_demos(out / "demo.npz", [shorter])
     result = resume_run(out)
     assert result.resumed_from_step is None and not result.already_finished
     assert [r["timesteps"] for r in _rows(out)] == [0, 200, 400]
-    assert json.loads((out / "summary.json").read_text())["timesteps"] == 400
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["timesteps"] == 400 and summary["num_waypoints"] == shorter.num_states == demo.num_states - 5
+    assert load_demos(out / "demo.npz")[0].num_states == shorter.num_states  # not overwritten
 
 
 def test_resume_refuses_a_folder_without_a_run(tmp_path):
@@ -188,3 +199,175 @@ def test_resume_refuses_a_folder_without_a_run(tmp_path):
 def test_checkpoint_freq_must_not_be_negative():
     with pytest.raises(ValueError, match="--checkpoint-freq"):
         TrainConfig(checkpoint_freq=-1)
+
+
+def _crash_at_the_final_rename(monkeypatch):
+    """Make write_checkpoint die where a kill hurts most: its partial folder complete, not yet renamed in."""
+    real = os.replace
+
+    def replace(src, dst):
+        if Path(src).name.startswith(PARTIAL_PREFIX) and Path(dst).name == CHECKPOINT_DIR:
+            raise SystemExit("killed")
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", replace)
+
+
+def test_no_complete_checkpoint_is_deleted_before_a_newer_one_is_in_place(tmp_path, monkeypatch):
+    write_checkpoint(tmp_path, model=FakeModel(100, b"first"), rewarder=None, schedule=None, state={})
+    os.replace(tmp_path / CHECKPOINT_DIR, tmp_path / PREVIOUS_DIR)  # a crash left only checkpoint.old
+    with monkeypatch.context() as patch:
+        _crash_at_the_final_rename(patch)
+        with pytest.raises(SystemExit):
+            write_checkpoint(tmp_path, model=FakeModel(200, b"second"), rewarder=None, schedule=None, state={})
+    assert find_checkpoint(tmp_path).timesteps == 100  # checkpoint.old survived the crash
+
+    # checkpoint/ half-written, checkpoint.old the good copy: the bad one goes, the good one stays
+    (tmp_path / CHECKPOINT_DIR).mkdir()
+    (tmp_path / CHECKPOINT_DIR / "model.zip").write_bytes(b"half")
+    for path in tmp_path.glob(PARTIAL_PREFIX + "*"):
+        shutil.rmtree(path)
+    with monkeypatch.context() as patch:
+        _crash_at_the_final_rename(patch)
+        with pytest.raises(SystemExit):
+            write_checkpoint(tmp_path, model=FakeModel(300, b"third"), rewarder=None, schedule=None, state={})
+    assert find_checkpoint(tmp_path).timesteps == 100 and not (tmp_path / CHECKPOINT_DIR).exists()
+
+    # the crashed write's partial folder is complete: a resume puts it in place instead of deleting it
+    recover_partial(tmp_path)
+    found = find_checkpoint(tmp_path)
+    assert found.timesteps == 300 and found.path.name == CHECKPOINT_DIR
+    assert sorted(p.name for p in tmp_path.iterdir()) == [CHECKPOINT_DIR]
+    # a partial folder without its manifest is deleted, and never replaces a complete checkpoint
+    (tmp_path / f"{PARTIAL_PREFIX}-1").mkdir()
+    recover_partial(tmp_path)
+    assert find_checkpoint(tmp_path).timesteps == 300 and sorted(p.name for p in tmp_path.iterdir()) == [CHECKPOINT_DIR]
+
+
+def _stop_after(monkeypatch, step: int) -> None:
+    """As a Ctrl-C once the run has taken ``step`` steps: the checkpointer saves at the next rollout start and stops."""
+    original = CheckpointCallback._on_rollout_start
+
+    def on_rollout_start(self):
+        if self.num_timesteps >= step:
+            self.request_stop()
+        original(self)
+
+    monkeypatch.setattr(CheckpointCallback, "_on_rollout_start", on_rollout_start)
+
+
+@pytest.mark.integration
+def test_a_resumed_run_starts_its_first_episode_at_the_restored_sigma_and_placement(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    # sigma grows after every episode (150 steps): it is 0.02 at the stop
+    config = TrainConfig(out=str(out), steps=400, seed=2, expansion_window=1, expansion_min_success=0.0,
+                         expansion_sigma_step=0.01, checkpoint_freq=0, **TINY)
+    with monkeypatch.context() as patch:
+        _stop_after(patch, 320)
+        with pytest.raises(KeyboardInterrupt, match="--resume"):
+            train(config)
+    checkpoint = find_checkpoint(out)
+    assert checkpoint is not None and checkpoint.timesteps == 320
+    saved = json.loads((checkpoint.path / "curriculum_state.json").read_text())
+    assert saved["sigma"] == pytest.approx(0.02)
+    # the run folder agrees with the checkpoint of the stop, not with the step taken after it
+    for name in ("model.zip", "rewarder_state.npz", "curriculum_state.json"):
+        assert (out / name).read_bytes() == (checkpoint.path / name).read_bytes(), name
+    rng = checkpoint.read_state()["rng"]["placement"]
+
+    draws = []
+    original = TaskEnv.sample_placement
+
+    def sample_placement(self):
+        before = dict(self._placement_rng.bit_generator.state)
+        placement = original(self)
+        draws.append((before, self.sigma, placement, self.placement_low, self.placement_high))
+        return placement
+
+    monkeypatch.setattr(TaskEnv, "sample_placement", sample_placement)
+    resume_run(out)
+    first = next((d for d in draws if d[0] == rng), None)
+    assert first is not None, "the first reset after resume did not draw from the restored placement generator"
+    _, sigma, placement, low, high = first
+    assert sigma == pytest.approx(0.02)  # not the fresh env's 0: the demo's own placement
+    demo = load_demos(out / "demo.npz")[0]
+    generator = np.random.Generator(np.random.PCG64())
+    generator.bit_generator.state = rng
+    expected = np.clip(demo.placement + generator.normal(0.0, sigma, size=low.shape), low, high)
+    assert np.array_equal(placement, expected) and not np.array_equal(placement, demo.placement)
+
+
+@pytest.mark.integration
+def test_a_fast_update_sac_run_resumes_and_loads_with_the_fast_update(tmp_path, monkeypatch):
+    from wayex.algorithms.sac_loop import CriticTargetSAC
+    from wayex.training import load_run
+    import wayex.training.run as run_module
+
+    out = tmp_path / "run"
+    config = TrainConfig(out=str(out), method="sac-sparse", fast_update=True, steps=240, seed=0, expansion=False,
+                         **{**TINY, "eval_freq": 120})
+    with monkeypatch.context() as patch:
+        _stop_after(patch, 180)
+        with pytest.raises(KeyboardInterrupt):
+            train(config)
+    loaded = []
+    original = run_module._load_checkpoint
+    monkeypatch.setattr(run_module, "_load_checkpoint", lambda *a: loaded.append(original(*a)) or loaded[-1])
+    assert resume_run(out).resumed_from_step == 180
+    (model,) = loaded
+    assert type(model) is CriticTargetSAC and model.fast_update and model.num_timesteps == 240
+    assert model.actor.optimizer.defaults["fused"]
+    _, finished, _ = load_run(out)
+    assert type(finished) is CriticTargetSAC and finished.fast_update
+
+
+@pytest.mark.integration
+def test_a_double_interrupt_in_the_first_evaluation_writes_a_summary_and_closes_the_envs(tmp_path, monkeypatch):
+    closed = []
+    original_close = TaskEnv.close
+    monkeypatch.setattr(TaskEnv, "close", lambda self: (closed.append(id(self)), original_close(self))[1])
+
+    def interrupted(self):
+        raise KeyboardInterrupt("interrupted twice")
+
+    from wayex.experts import record_demos
+
+    save_demos(tmp_path / "demo.npz", record_demos("door-open", episodes=1, seed=0))
+    closed.clear()  # the recording's env
+    monkeypatch.setattr(EvaluationCallback, "_evaluate", interrupted)
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt, match="--resume"):
+        train(TrainConfig(out=str(out), demo=str(tmp_path / "demo.npz"), steps=400, seed=0, **TINY))
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["final_success_demo"] is None and summary["wall_time_s"] is None
+    assert len(set(closed)) == 2  # the training env and the evaluation env
+
+    # a raise anywhere (here: in building the model) closes what was opened too
+    closed.clear()
+    import wayex.training.run as run_module
+
+    monkeypatch.setattr(run_module, "build_model", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("no model")))
+    with pytest.raises(RuntimeError, match="no model"):
+        train(TrainConfig(out=str(tmp_path / "other"), demo=str(tmp_path / "demo.npz"), steps=400, seed=0, **TINY))
+    assert len(set(closed)) == 1  # the training env: the evaluation env was not made yet
+
+
+def test_train_resume_keeps_the_runs_progress_setting_unless_a_flag_is_given(tmp_path, monkeypatch):
+    import wayex.training
+
+    from wayex.io import write_yaml_atomic
+
+    write_yaml_atomic(tmp_path / "config.yaml", TrainConfig(progress=False).to_dict())
+    calls = []
+
+    class Result:
+        already_finished, resumed_from_step, run_dir = True, None, tmp_path
+        evaluations = [{"success_demo": 1.0, "sigma": 0.0, "success_sigma": 1.0}]
+
+    monkeypatch.setattr(wayex.training, "resume_run", lambda folder, progress: calls.append(progress) or Result())
+    monkeypatch.setattr(wayex.training, "train", lambda config: calls.append(config.progress) or Result())
+    assert main(["train", "--resume", str(tmp_path)]) == 0
+    assert main(["train", "--resume", str(tmp_path), "--progress"]) == 0
+    assert main(["train", "door-open"]) == 0
+    assert main(["train", "door-open", "--no-progress"]) == 0
+    assert calls == [None, True, True, False]

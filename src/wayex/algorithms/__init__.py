@@ -6,7 +6,8 @@ from wayex.algorithms.buffers import WaypointReplayBuffer, WaypointReplayBufferS
 from wayex.algorithms.demo_transitions import add_demonstrations
 from wayex.algorithms.mcac import MCACSAC, MCReturnReplayBuffer, MCReturnReplayBufferSamples, mcac_target
 from wayex.algorithms.targets import TargetMode, waypoint_floor, wayex_target
-from wayex.algorithms.wayex_base import WayExMixin, WayExTrainStats
+from wayex.algorithms.train_log import DeviceLog, HostLog, TrainLog
+from wayex.algorithms.wayex_base import WayExMixin
 from wayex.algorithms.wayex_ddpg import WayExDDPG
 from wayex.algorithms.wayex_sac import WayExSAC
 from wayex.algorithms.wayex_td3 import WayExTD3
@@ -14,16 +15,18 @@ from wayex.algorithms.wayex_tqc import WayExTQC
 
 __all__ = [
     "AWAC",
+    "DeviceLog",
+    "HostLog",
     "MCACSAC",
     "MCReturnReplayBuffer",
     "MCReturnReplayBufferSamples",
     "TargetMode",
+    "TrainLog",
     "WayExDDPG",
     "WayExMixin",
     "WayExSAC",
     "WayExTD3",
     "WayExTQC",
-    "WayExTrainStats",
     "WaypointReplayBuffer",
     "WaypointReplayBufferSamples",
     "add_demonstrations",

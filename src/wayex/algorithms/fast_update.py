@@ -1,18 +1,18 @@
 """The parts of the fast SAC update (``fast_update=True``) that compute what SB3 computes, with less work.
 
-Each was measured against SB3's own update (``benchmarks/throughput.py``); only what paid is here:
-
 - the actor loss back-propagates into the actor's parameters alone: SB3's ``actor_loss.backward()``
   also fills the critics' weight gradients, which the next critic ``zero_grad()`` throws away, one
   critic backward's worth of matmuls per update;
 - Adam runs fused (one kernel for all parameters of an optimizer instead of about ten small ops
   per parameter tensor);
 - the target critics' Polyak average is one multi-tensor op per step instead of two per tensor;
-- what is logged stays on the device until the end of ``train()``: one host sync per call, not
-  several per gradient step (on CUDA each ``.item()`` waits for the GPU).
+- what is logged, the losses and the WayEx and MCAC statistics, stays on the device until the end
+  of ``train()`` (:class:`~wayex.algorithms.train_log.DeviceLog`): one read of the logged values
+  per call instead of an ``.item()`` per value per update. The replay buffer still copies each
+  batch to the device with SB3's blocking copy, so on CUDA each update waits for the GPU there.
 
-Tried and dropped (slower on CPU, see the benchmark): both critics as one batched ``bmm`` per
-layer, which MKL runs no faster than two ``mm`` and whose weight stacking costs copies.
+``benchmarks/throughput.py`` measures the whole fast update against the reference one; it does not
+time these parts one by one.
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
 import torch as th
 
 
@@ -74,37 +73,3 @@ def soft_update(params: Sequence[th.Tensor], target_params: Sequence[th.Tensor],
         targets = [target.data for target in target_params]
         th._foreach_mul_(targets, 1 - tau)
         th._foreach_add_(targets, [param.data for param in params], alpha=tau)
-
-
-class DeviceLog:
-    """Per-update scalars kept on the device, turned into means with one host sync.
-
-    >>> log = DeviceLog()
-    >>> log.append("loss", th.tensor(1.0)); log.append("loss", th.tensor(2.0))
-    >>> log.means()
-    {'loss': 1.5}
-    """
-
-    def __init__(self) -> None:
-        self._values: dict[str, list[th.Tensor]] = {}
-
-    def append(self, key: str, value: th.Tensor) -> None:
-        """Keep a scalar (any shape with one element) of this update.
-
-        :param key: what it is, e.g. ``train/actor_loss``.
-        :param value: the value; detached here, so no graph is kept alive.
-        """
-        self._values.setdefault(key, []).append(value.detach().reshape(()))
-
-    def means(self) -> dict[str, float]:
-        """The mean of each key's values, as SB3 logs them (float64 means of the float32 values)."""
-        if not self._values:
-            return {}
-        keys = list(self._values)
-        stacked = th.cat([th.stack(self._values[key]).float() for key in keys]).cpu().numpy()
-        means, start = {}, 0
-        for key in keys:
-            count = len(self._values[key])
-            means[key] = float(np.mean(stacked[start : start + count], dtype=np.float64))
-            start += count
-        return means

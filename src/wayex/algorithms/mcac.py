@@ -21,6 +21,7 @@ from stable_baselines3.sac.policies import Actor
 
 from wayex.algorithms.buffers import transition_samples
 from wayex.algorithms.sac_loop import CriticTargetSAC
+from wayex.algorithms.train_log import TrainLog
 
 
 class MCReturnReplayBufferSamples(NamedTuple):
@@ -265,19 +266,12 @@ class MCACSAC(CriticTargetSAC):
         require_mc_return_buffer(kwargs, owner="MCACSAC")
         super().__init__(policy, env, **kwargs)
 
-    def _critic_target(self, replay_data: Any, ent_coef: th.Tensor, update: int, stats: dict[str, list[float]]) -> th.Tensor:
+    def _critic_target(self, replay_data: Any, ent_coef: th.Tensor, update: int, log: TrainLog) -> th.Tensor:
         next_values, tail_values = next_and_tail_values(self.actor, self.critic_target, replay_data, ent_coef)
         bellman = replay_data.rewards + (1 - replay_data.dones) * self.gamma * next_values
         target_q_values = mcac_target(
             bellman, replay_data.mc_returns, replay_data.tail_discounts, tail_values, replay_data.mc_valid
         )
-        stats["mcac/mc_valid_fraction"].append(replay_data.mc_valid.mean().item())
-        stats["mcac/mc_active_fraction"].append((target_q_values > bellman).float().mean().item())
+        log.append("mcac/mc_valid_fraction", replay_data.mc_valid.mean())
+        log.append("mcac/mc_active_fraction", (target_q_values > bellman).float().mean())
         return target_q_values
-
-    def _new_train_stats(self) -> dict[str, list[float]]:
-        return {"mcac/mc_valid_fraction": [], "mcac/mc_active_fraction": []}
-
-    def _record_train_stats(self, stats: dict[str, list[float]]) -> None:
-        for key, values in stats.items():
-            self.logger.record(key, np.mean(values))

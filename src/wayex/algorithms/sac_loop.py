@@ -2,9 +2,10 @@
 
 SB3 forms the target inside ``SAC.train()``; WayEx and MCAC change nothing else. Rather than each
 copying the whole loop, both subclass :class:`CriticTargetSAC` and override
-:meth:`~CriticTargetSAC._critic_target` (plus the hooks for what they log).
+:meth:`~CriticTargetSAC._critic_target` (and, to log the critics' estimates,
+:meth:`~CriticTargetSAC._observe_critic`).
 
-``fast_update=True`` runs the same update with less work (:mod:`wayex.algorithms.fast_update`):
+``fast_update=True`` runs the same loop with less work (:mod:`wayex.algorithms.fast_update`):
 same losses, targets and parameters, to float tolerance (tested against the reference loop).
 """
 
@@ -12,24 +13,26 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 import torch as th
 from stable_baselines3 import SAC
 from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
-from wayex.algorithms.fast_update import DeviceLog, optimizer_parameters, soft_update, with_fused_adam
+from wayex.algorithms.fast_update import optimizer_parameters, soft_update, with_fused_adam
+from wayex.algorithms.train_log import DeviceLog, HostLog, TrainLog, record_means
+
+# the keys SB3's SAC.train() records, in its order; a subclass's statistics go between them
+FIRST_KEYS = ("train/ent_coef", "train/actor_loss", "train/critic_loss", "train/q_mean")
+LAST_KEYS = ("train/ent_coef_loss",)
 
 
-def entropy_coefficient_step(
-    model: Any, log_prob: th.Tensor, *, sync: bool = True
-) -> tuple[th.Tensor, float | th.Tensor | None]:
+def entropy_coefficient_step(model: Any, log_prob: th.Tensor) -> tuple[th.Tensor, th.Tensor | None]:
     """SAC's (and TQC's) entropy coefficient for this update, tuned one step where it is learnt.
 
     :param model: an SB3 SAC or TQC model.
     :param log_prob: log pi(a|s) of the batch's fresh actions, shape (B, 1).
-    :param sync: return the coefficient's loss as a float (a host sync); False: as a detached tensor.
-    :return: the coefficient to use in this update, and the coefficient's loss (None if it is fixed).
+    :return: the coefficient to use in this update, and the coefficient's loss, detached (None if
+        the coefficient is fixed).
     """
     if model.ent_coef_optimizer is None or model.log_ent_coef is None:
         return model.ent_coef_tensor, None
@@ -39,21 +42,23 @@ def entropy_coefficient_step(
     model.ent_coef_optimizer.zero_grad()
     ent_coef_loss.backward()
     model.ent_coef_optimizer.step()
-    return ent_coef, ent_coef_loss.item() if sync else ent_coef_loss.detach()
+    return ent_coef, ent_coef_loss.detach()
 
 
 class CriticTargetSAC(SAC):
     """SB3's SAC, with ``train()`` split at the critic target.
 
     Unchanged, it computes what SB3's SAC computes (tested to identical parameters). Subclasses
-    override :meth:`_critic_target`, and where they log more, :meth:`_new_train_stats`,
-    :meth:`_observe_critic` and :meth:`_record_train_stats`.
+    override :meth:`_critic_target`, and to log the critics' estimates, :meth:`_observe_critic`;
+    both put what they log in the :class:`~wayex.algorithms.train_log.TrainLog` they are given,
+    whose means ``train()`` writes to the logger.
 
     :param policy: as SAC.
     :param env: as SAC.
     :param fast_update: run the update of :mod:`wayex.algorithms.fast_update`: fused Adam (set in
-        ``policy_kwargs["optimizer_kwargs"]``, so it is saved with the model), no critic weight
-        gradients in the actor loss, one multi-tensor Polyak step, one host sync per ``train()``.
+        ``policy_kwargs["optimizer_kwargs"]`` here, so it is saved with the model), no critic weight
+        gradients in the actor loss, one multi-tensor Polyak step, and every logged value (the
+        subclasses' statistics included) kept on the device and read once per ``train()``.
         It computes the same losses, targets and parameters; the model still saves and loads as an
         SB3 SAC model.
     :param kwargs: every other SAC argument.
@@ -77,13 +82,13 @@ class CriticTargetSAC(SAC):
         """One batch from the replay buffer."""
         return self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
 
-    def _critic_target(self, replay_data: Any, ent_coef: th.Tensor, update: int, stats: Any) -> th.Tensor:
+    def _critic_target(self, replay_data: Any, ent_coef: th.Tensor, update: int, log: TrainLog) -> th.Tensor:
         """SAC's target ``r + gamma (1 - d) (min_i Q'_i(s', a') - alpha log pi(a'|s'))``, under no_grad.
 
         :param replay_data: the batch.
         :param ent_coef: this update's entropy coefficient.
         :param update: the index of this gradient update since training began.
-        :param stats: what :meth:`_new_train_stats` returned for this ``train()`` call.
+        :param log: where a subclass puts the statistics of its target (SAC's has none).
         """
         discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
         next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
@@ -92,15 +97,12 @@ class CriticTargetSAC(SAC):
         next_q_values = next_q_values - ent_coef * next_log_prob.reshape(-1, 1)
         return replay_data.rewards + (1 - replay_data.dones) * discounts * next_q_values
 
-    def _new_train_stats(self) -> Any:
-        """Per-``train()`` state for what a subclass logs (None: nothing)."""
-        return None
+    def _observe_critic(self, current_q_values: tuple[th.Tensor, ...], log: TrainLog) -> None:
+        """See the critics' estimates for the batch's own actions (to log them).
 
-    def _observe_critic(self, current_q_values: tuple[th.Tensor, ...], stats: Any) -> None:
-        """See the critics' estimates for the batch's own actions (to log them)."""
-
-    def _record_train_stats(self, stats: Any) -> None:
-        """Write a subclass's statistics of this ``train()`` call to the logger."""
+        :param current_q_values: each critic's Q(s, a), shape (B, 1) each, still in the graph.
+        :param log: where to put what is logged.
+        """
 
     def _optimizers(self) -> list[th.optim.Optimizer]:
         optimizers = [self.actor.optimizer, self.critic.optimizer]
@@ -109,18 +111,26 @@ class CriticTargetSAC(SAC):
         return optimizers
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-        if getattr(self, "fast_update", False):
-            self._train_fast(gradient_steps, batch_size)
-        else:
-            self._train_reference(gradient_steps, batch_size)
+        """SB3's ``SAC.train()`` with the target from :meth:`_critic_target`, step for step.
 
-    def _train_reference(self, gradient_steps: int, batch_size: int) -> None:
-        """SB3's ``SAC.train()`` with the target from :meth:`_critic_target`, step for step."""
+        The reference loop (``fast_update=False``) is SB3's to the bit: the same ops in the same
+        order, each logged value read as SB3 reads it. The fast loop differs only where
+        :mod:`wayex.algorithms.fast_update` says, each difference chosen below by ``fast``.
+
+        :param gradient_steps: number of gradient updates.
+        :param batch_size: transitions per update.
+        """
+        fast = bool(getattr(self, "fast_update", False))
         self.policy.set_training_mode(True)
         self._update_learning_rate(self._optimizers())
+        log: TrainLog = DeviceLog() if fast else HostLog()
+        # None is backward()'s default, every leaf of the graph: the reference also fills the
+        # critics' weight gradients, which the next critic zero_grad() discards unread
+        actor_inputs = optimizer_parameters(self.actor.optimizer) if fast else None
+        critic_params = list(self.critic.parameters())
+        critic_target_params = list(self.critic_target.parameters())
+        update_targets = soft_update if fast else polyak_update
 
-        ent_coef_losses, ent_coefs, actor_losses, critic_losses = [], [], [], []
-        stats = self._new_train_stats()
         for gradient_step in range(gradient_steps):
             replay_data = self._sample_replay(batch_size)
             if self.use_sde:
@@ -130,70 +140,14 @@ class CriticTargetSAC(SAC):
             log_prob = log_prob.reshape(-1, 1)
             ent_coef, ent_coef_loss = entropy_coefficient_step(self, log_prob)
             if ent_coef_loss is not None:
-                ent_coef_losses.append(ent_coef_loss)
-            ent_coefs.append(ent_coef.item())
-
-            with th.no_grad():
-                target_q_values = self._critic_target(replay_data, ent_coef, self._n_updates + gradient_step, stats)
-
-            current_q_values = self.critic(replay_data.observations, replay_data.actions)
-            self._observe_critic(current_q_values, stats)
-            critic_loss = 0.5 * sum(F.mse_loss(current_q, target_q_values) for current_q in current_q_values)
-            assert isinstance(critic_loss, th.Tensor)
-            critic_losses.append(critic_loss.item())
-            self.critic.optimizer.zero_grad()
-            critic_loss.backward()
-            self.critic.optimizer.step()
-
-            q_values_pi = th.cat(self.critic(replay_data.observations, actions_pi), dim=1)
-            min_qf_pi, _ = th.min(q_values_pi, dim=1, keepdim=True)
-            actor_loss = (ent_coef * log_prob - min_qf_pi).mean()
-            actor_losses.append(actor_loss.item())
-            self.actor.optimizer.zero_grad()
-            actor_loss.backward()
-            self.actor.optimizer.step()
-
-            if gradient_step % self.target_update_interval == 0:
-                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
-                # running statistics are copied, not averaged (SB3 issue #996)
-                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
-
-        self._n_updates += gradient_steps
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/ent_coef", np.mean(ent_coefs))
-        self.logger.record("train/actor_loss", np.mean(actor_losses))
-        self.logger.record("train/critic_loss", np.mean(critic_losses))
-        self._record_train_stats(stats)
-        if ent_coef_losses:
-            self.logger.record("train/ent_coef_loss", np.mean(ent_coef_losses))
-
-    def _train_fast(self, gradient_steps: int, batch_size: int) -> None:
-        """:meth:`_train_reference`'s update with the savings of :mod:`wayex.algorithms.fast_update`."""
-        self.policy.set_training_mode(True)
-        self._update_learning_rate(self._optimizers())
-        actor_params = optimizer_parameters(self.actor.optimizer)
-        critic_params = list(self.critic.parameters())
-        critic_target_params = list(self.critic_target.parameters())
-
-        log = DeviceLog()
-        stats = self._new_train_stats()
-        for gradient_step in range(gradient_steps):
-            replay_data = self._sample_replay(batch_size)
-            if self.use_sde:
-                self.actor.reset_noise()
-
-            actions_pi, log_prob = self.actor.action_log_prob(replay_data.observations)
-            log_prob = log_prob.reshape(-1, 1)
-            ent_coef, ent_coef_loss = entropy_coefficient_step(self, log_prob, sync=False)
-            if isinstance(ent_coef_loss, th.Tensor):
                 log.append("train/ent_coef_loss", ent_coef_loss)
             log.append("train/ent_coef", ent_coef)
 
             with th.no_grad():
-                target_q_values = self._critic_target(replay_data, ent_coef, self._n_updates + gradient_step, stats)
+                target_q_values = self._critic_target(replay_data, ent_coef, self._n_updates + gradient_step, log)
 
             current_q_values = self.critic(replay_data.observations, replay_data.actions)
-            self._observe_critic(current_q_values, stats)
+            self._observe_critic(current_q_values, log)
             critic_loss = 0.5 * sum(F.mse_loss(current_q, target_q_values) for current_q in current_q_values)
             assert isinstance(critic_loss, th.Tensor)
             log.append("train/critic_loss", critic_loss)
@@ -206,20 +160,14 @@ class CriticTargetSAC(SAC):
             actor_loss = (ent_coef * log_prob - min_qf_pi).mean()
             log.append("train/actor_loss", actor_loss)
             self.actor.optimizer.zero_grad()
-            # only the actor's gradients: the reference's critic weight gradients here are zeroed,
-            # unused, by the next critic step, and autograd skips the matmuls nothing asks for
-            actor_loss.backward(inputs=actor_params)
+            actor_loss.backward(inputs=actor_inputs)
             self.actor.optimizer.step()
 
             if gradient_step % self.target_update_interval == 0:
-                soft_update(critic_params, critic_target_params, self.tau)
-                soft_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+                update_targets(critic_params, critic_target_params, self.tau)
+                # running statistics are copied, not averaged (SB3 issue #996)
+                update_targets(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
 
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        means = log.means()
-        for key in ("train/ent_coef", "train/actor_loss", "train/critic_loss"):
-            self.logger.record(key, means[key])
-        self._record_train_stats(stats)
-        if "train/ent_coef_loss" in means:
-            self.logger.record("train/ent_coef_loss", means["train/ent_coef_loss"])
+        record_means(self.logger, log.means(), first=FIRST_KEYS, last=LAST_KEYS)

@@ -2,48 +2,21 @@
 
 Each algorithm (SAC, TD3, DDPG, TQC) computes its own next-state value V'(s') in its ``train()``
 and hands it to :meth:`WayExMixin._wayex_critic_target`, which applies
-:func:`~wayex.algorithms.targets.wayex_target` and keeps what is logged.
+:func:`~wayex.algorithms.targets.wayex_target` and puts what is logged in the loop's
+:class:`~wayex.algorithms.train_log.TrainLog`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
 import torch as th
 from stable_baselines3.common.buffers import ReplayBuffer
-from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import VecNormalize
 
 from wayex.algorithms.buffers import WaypointReplayBuffer, WaypointReplayBufferSamples
 from wayex.algorithms.targets import TargetMode, waypoint_floor, wayex_target
-
-
-@dataclass
-class WayExTrainStats:
-    """What one call of ``train()`` logs on top of the algorithm's own losses, one entry per update.
-
-    :param floor_active: share of the batch's targets held up by the waypoint floor.
-    :param waypoint_values: mean W(s') of the batch.
-    :param q_means: mean of the first critic's estimate for the batch's own actions.
-    """
-
-    floor_active: list[float] = field(default_factory=list)
-    waypoint_values: list[float] = field(default_factory=list)
-    q_means: list[float] = field(default_factory=list)
-
-    def record(self, logger: Logger) -> None:
-        """Write the means over the updates of this ``train()`` call to ``logger``.
-
-        :param logger: the algorithm's logger.
-        """
-        if not self.q_means:
-            return
-        logger.record("train/q_mean", np.mean(self.q_means))
-        if self.floor_active:
-            logger.record("wayex/floor_active_fraction", np.mean(self.floor_active))
-        logger.record("wayex/batch_waypoint_value", np.mean(self.waypoint_values))
+from wayex.algorithms.train_log import TrainLog
 
 
 class WayExMixin:
@@ -118,7 +91,7 @@ class WayExMixin:
         next_values: th.Tensor,
         *,
         update: int,
-        stats: WayExTrainStats,
+        log: TrainLog,
     ) -> th.Tensor:
         """The WayEx critic target of a batch, shaped like ``next_values``.
 
@@ -127,7 +100,9 @@ class WayExMixin:
             (B, N) for a distributional critic (one column per target quantile).
         :param update: index of this gradient update since training began (0 for the first);
             the first ``waypoint_warmup_steps`` updates learn the floor alone.
-        :param stats: where the floor's share of the targets and the batch's mean W(s') go.
+        :param log: where the floor's share of the targets (``wayex/floor_active_fraction``) and
+            the batch's mean W(s') (``wayex/batch_waypoint_value``) go; the loop's own, so that
+            with a :class:`~wayex.algorithms.train_log.DeviceLog` they stay on the device too.
         """
         discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
         batch = dict(
@@ -150,6 +125,6 @@ class WayExMixin:
         target = th.broadcast_to(target, th.broadcast_shapes(target.shape, next_values.shape))
         if self.target_mode is not TargetMode.REWARD:  # the reward reading has no floor to hold targets up
             floor = waypoint_floor(self.target_mode, **batch)
-            stats.floor_active.append((target <= floor).float().mean().item())
-        stats.waypoint_values.append(replay_data.waypoint_values.mean().item())
+            log.append("wayex/floor_active_fraction", (target <= floor).float().mean())
+        log.append("wayex/batch_waypoint_value", replay_data.waypoint_values.mean())
         return target

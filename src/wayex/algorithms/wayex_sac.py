@@ -7,7 +7,8 @@ from typing import Any
 import torch as th
 
 from wayex.algorithms.sac_loop import CriticTargetSAC
-from wayex.algorithms.wayex_base import WayExMixin, WayExTrainStats
+from wayex.algorithms.train_log import TrainLog
+from wayex.algorithms.wayex_base import WayExMixin
 
 
 class WayExSAC(WayExMixin, CriticTargetSAC):
@@ -42,15 +43,9 @@ class WayExSAC(WayExMixin, CriticTargetSAC):
     def _sample_replay(self, batch_size: int) -> Any:
         return self._sample_waypoint_batch(batch_size)
 
-    def _critic_target(self, replay_data: Any, ent_coef: th.Tensor, update: int, stats: WayExTrainStats) -> th.Tensor:
+    def _critic_target(self, replay_data: Any, ent_coef: th.Tensor, update: int, log: TrainLog) -> th.Tensor:
         next_values = self._next_values(replay_data.next_observations, ent_coef)
-        return self._wayex_critic_target(replay_data, next_values, update=update, stats=stats)
+        return self._wayex_critic_target(replay_data, next_values, update=update, log=log)
 
-    def _new_train_stats(self) -> WayExTrainStats:
-        return WayExTrainStats()
-
-    def _observe_critic(self, current_q_values: tuple[th.Tensor, ...], stats: WayExTrainStats) -> None:
-        stats.q_means.append(current_q_values[0].mean().item())
-
-    def _record_train_stats(self, stats: WayExTrainStats) -> None:
-        stats.record(self.logger)
+    def _observe_critic(self, current_q_values: tuple[th.Tensor, ...], log: TrainLog) -> None:
+        log.append("train/q_mean", current_q_values[0].mean())

@@ -9,7 +9,8 @@ from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
 from wayex.algorithms.buffers import WaypointReplayBufferSamples
-from wayex.algorithms.wayex_base import WayExMixin, WayExTrainStats
+from wayex.algorithms.train_log import HostLog, record_means
+from wayex.algorithms.wayex_base import WayExMixin
 
 
 class WayExTD3(WayExMixin, TD3):
@@ -47,7 +48,7 @@ class WayExTD3(WayExMixin, TD3):
         self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
 
         actor_losses, critic_losses = [], []
-        stats = WayExTrainStats()
+        stats = HostLog()
         for _ in range(gradient_steps):
             # counted first, as in TD3, so that the policy delay sees 1, 2, ...; this update is number _n_updates - 1
             self._n_updates += 1
@@ -56,11 +57,11 @@ class WayExTD3(WayExMixin, TD3):
             with th.no_grad():
                 next_values = self._next_values(replay_data)
                 target_q_values = self._wayex_critic_target(
-                    replay_data, next_values, update=self._n_updates - 1, stats=stats
+                    replay_data, next_values, update=self._n_updates - 1, log=stats
                 )
 
             current_q_values = self.critic(replay_data.observations, replay_data.actions)
-            stats.q_means.append(current_q_values[0].mean().item())
+            stats.append("train/q_mean", current_q_values[0].mean())
             critic_loss = sum(F.mse_loss(current_q, target_q_values) for current_q in current_q_values)
             assert isinstance(critic_loss, th.Tensor)
             critic_losses.append(critic_loss.item())
@@ -85,4 +86,4 @@ class WayExTD3(WayExMixin, TD3):
         if actor_losses:
             self.logger.record("train/actor_loss", np.mean(actor_losses))
         self.logger.record("train/critic_loss", np.mean(critic_losses))
-        stats.record(self.logger)
+        record_means(self.logger, stats.means(), first=("train/q_mean",))

@@ -9,7 +9,8 @@ from sb3_contrib.common.utils import quantile_huber_loss
 from stable_baselines3.common.utils import polyak_update
 
 from wayex.algorithms.sac_loop import entropy_coefficient_step
-from wayex.algorithms.wayex_base import WayExMixin, WayExTrainStats
+from wayex.algorithms.train_log import HostLog, record_means
+from wayex.algorithms.wayex_base import WayExMixin
 
 
 class WayExTQC(WayExMixin, TQC):
@@ -52,7 +53,7 @@ class WayExTQC(WayExMixin, TQC):
         self._update_learning_rate(optimizers)
 
         ent_coef_losses, ent_coefs, actor_losses, critic_losses = [], [], [], []
-        stats = WayExTrainStats()
+        stats = HostLog()
         for gradient_step in range(gradient_steps):
             replay_data = self._sample_waypoint_batch(batch_size)
             if self.use_sde:
@@ -63,19 +64,19 @@ class WayExTQC(WayExMixin, TQC):
 
             ent_coef, ent_coef_loss = entropy_coefficient_step(self, log_prob)
             if ent_coef_loss is not None:
-                ent_coef_losses.append(ent_coef_loss)
+                ent_coef_losses.append(ent_coef_loss.item())
             ent_coefs.append(ent_coef.item())
 
             with th.no_grad():
                 next_values = self._next_values(replay_data.next_observations, ent_coef)
                 target_quantiles = self._wayex_critic_target(
-                    replay_data, next_values, update=self._n_updates + gradient_step, stats=stats
+                    replay_data, next_values, update=self._n_updates + gradient_step, log=stats
                 )
                 # broadcast over the critics: (B, 1, n_target_quantiles)
                 target_quantiles = target_quantiles.unsqueeze(1)
 
             current_quantiles = self.critic(replay_data.observations, replay_data.actions)
-            stats.q_means.append(current_quantiles[:, 0].mean().item())
+            stats.append("train/q_mean", current_quantiles[:, 0].mean())
             critic_loss = quantile_huber_loss(current_quantiles, target_quantiles, sum_over_quantiles=False)
             critic_losses.append(critic_loss.item())
             self.critic.optimizer.zero_grad()
@@ -99,6 +100,6 @@ class WayExTQC(WayExMixin, TQC):
         self.logger.record("train/ent_coef", np.mean(ent_coefs))
         self.logger.record("train/actor_loss", np.mean(actor_losses))
         self.logger.record("train/critic_loss", np.mean(critic_losses))
-        stats.record(self.logger)
+        record_means(self.logger, stats.means(), first=("train/q_mean",))
         if ent_coef_losses:
             self.logger.record("train/ent_coef_loss", np.mean(ent_coef_losses))

@@ -1,87 +1,185 @@
-"""The local engine: a pool of worker processes on this machine, one cell and one torch thread each."""
+"""The local engine: one spawned process per cell on this machine, ``workers`` at once, one torch thread each."""
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
-from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+import signal
+import threading
+from collections import deque
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from multiprocessing.connection import Connection, wait
+from typing import Any
 
 from wayex.experiments.runner import CellOutcome, run_cell
 from wayex.experiments.sweep import Cell
 
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 MAX_WORKER_DEATHS = 2
-"""A cell whose worker process dies this many times fails (a pool that breaks takes every running cell with it)."""
+"""A cell whose own process dies this many times (a simulator crash, the OOM killer) fails."""
+
+
+@contextlib.contextmanager
+def one_thread_per_process() -> Iterator[None]:
+    """Set :data:`THREAD_VARIABLES` to 1 in this process's environment while the block runs.
+
+    A spawned process inherits the environment it was started with, so its OpenMP and BLAS read
+    the variables when it imports torch: set in the process itself they would come too late (the
+    target's module, and torch with it, is imported before any of its code runs).
+    """
+    saved = {name: os.environ.get(name) for name in THREAD_VARIABLES}
+    os.environ.update({name: "1" for name in THREAD_VARIABLES})
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+def _on_interrupt(signum: int, frame: Any) -> None:
+    from wayex.training.run import request_interrupt
+
+    request_interrupt()
 
 
 def _init_worker() -> None:
-    # before torch is imported in this process: one intra-op thread per cell, so that N workers use N cores
-    for name in THREAD_VARIABLES:
-        os.environ[name] = "1"
+    """In a cell's process, first thing: one torch thread, and Ctrl-C noted rather than raised.
+
+    The process starts with SIGINT blocked (see :func:`_started`); a Ctrl-C that came while it was
+    starting is delivered here, once the handler is in place. The run then stops at its first
+    checkpoint point (:func:`~wayex.training.run.request_interrupt`), or no run starts at all.
+    """
     import torch
 
     torch.set_num_threads(1)
+    signal.signal(signal.SIGINT, _on_interrupt)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+def _cell_main(cell: Cell, sender: Connection, runner: Callable[[Cell], CellOutcome]) -> None:
+    """A cell's process: run it and send its outcome back (a crash sends nothing)."""
+    _init_worker()
+    outcome = runner(cell)
+    sender.send(outcome)
+    sender.close()
+
+
+@contextlib.contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    """Block SIGINT in this thread while the block runs (it is delivered afterwards, not lost)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+@dataclass
+class _Running:
+    cell: Cell
+    process: Any
+    receiver: Connection
+
+
+def _started(context: Any, cell: Cell, runner: Callable[[Cell], CellOutcome]) -> _Running:
+    receiver, sender = context.Pipe(duplex=False)
+    process = context.Process(target=_cell_main, args=(cell, sender, runner), name=f"wayex-cell-{cell.name}")
+    # the child inherits the blocked signal: a Ctrl-C during its start waits for _init_worker's handler
+    with _sigint_blocked():
+        process.start()
+    sender.close()
+    return _Running(cell=cell, process=process, receiver=receiver)
+
+
+def _received(receiver: Connection) -> CellOutcome | None:
+    """The outcome a cell's ended process sent, or None where it died first (the pipe is then closed empty)."""
+    try:
+        return receiver.recv() if receiver.poll() else None
+    except EOFError:
+        return None
+    finally:
+        receiver.close()
 
 
 def run_local(
-    cells: list[Cell], *, workers: int, on_outcome: Callable[[CellOutcome], None] | None = None,
+    cells: list[Cell],
+    *,
+    workers: int,
+    on_outcome: Callable[[CellOutcome], None] | None = None,
+    runner: Callable[[Cell], CellOutcome] = run_cell,
 ) -> list[CellOutcome]:
-    """Run the cells in a process pool (spawned processes: no simulator or torch state is forked).
+    """Run the cells, each in a process of its own (spawned: no simulator or torch state is forked).
 
-    A worker that dies (a simulator crash, the OOM killer) breaks the pool: the cells not finished
-    run again in a new one (resuming from their checkpoints), and a cell fails once its worker has
-    died :data:`MAX_WORKER_DEATHS` times. Ctrl-C reaches the workers too: each running cell saves a
-    checkpoint and ends ``interrupted``, the cells not started are reported ``interrupted`` and
-    the interrupt is raised again once the pool is down.
+    At most ``workers`` cells run at once. A process that dies without an outcome (a simulator
+    crash, the OOM killer) costs only its own cell: the cell runs again in a new process (resuming
+    from its checkpoint) and fails once its process has died :data:`MAX_WORKER_DEATHS` times.
+    Ctrl-C reaches the cells' processes too: each running cell saves a checkpoint and ends
+    ``interrupted``, no cell is started any more, the cells not started are reported
+    ``interrupted`` and the interrupt is raised again once every process has ended. A second
+    Ctrl-C aborts at once (the cells keep their last complete checkpoints).
 
     :param cells: the cells to run.
     :param workers: processes at once.
     :param on_outcome: called with each outcome as it arrives.
+    :param runner: what runs one cell in its process (a module-level function: it is pickled).
     :return: one outcome per cell, in the order of ``cells``.
     """
     outcomes: dict[str, CellOutcome] = {}
-    broken: dict[str, int] = {}
-    pending = list(cells)
+    deaths: dict[str, int] = {}
+    queue = deque(cells)
+    running: dict[Any, _Running] = {}
     context = multiprocessing.get_context("spawn")
+    interrupts = 0
 
     def record(outcome: CellOutcome) -> None:
         outcomes[outcome.name] = outcome
         if on_outcome is not None:
             on_outcome(outcome)
 
-    while pending:
-        pool = ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=context, initializer=_init_worker)
-        futures: dict[Future[CellOutcome], Cell] = {pool.submit(run_cell, cell): cell for cell in pending}
-        pending = []
-        try:
-            remaining = set(futures)
-            while remaining:
-                done, remaining = wait(remaining, return_when=FIRST_COMPLETED)
-                for future in done:
-                    cell = futures[future]
-                    try:
-                        record(future.result())
-                    except BrokenProcessPool:
-                        # which cell took the pool down is unknown: every unfinished one goes again (resuming
-                        # from its checkpoint) in a new pool, and fails once its worker has died twice
-                        broken[cell.name] = broken.get(cell.name, 0) + 1
-                        if broken[cell.name] >= MAX_WORKER_DEATHS:
-                            record(CellOutcome(name=cell.name, status="failed",
-                                               error=f"its worker process died {broken[cell.name]} times (see its log)"))
+    def on_interrupt(signum: int, frame: Any) -> None:
+        nonlocal interrupts
+        interrupts += 1
+        if interrupts > 1:
+            raise KeyboardInterrupt("the sweep was interrupted twice")
+
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, on_interrupt) if in_main else None
+    try:
+        with one_thread_per_process():
+            while running or (queue and not interrupts):
+                while queue and len(running) < workers and not interrupts:
+                    started = _started(context, queue.popleft(), runner)
+                    running[started.process.sentinel] = started
+                for sentinel in wait(list(running)):
+                    ended = running.pop(sentinel)
+                    ended.process.join()
+                    outcome = _received(ended.receiver)
+                    name = ended.cell.name
+                    if outcome is not None:
+                        record(outcome)
+                    elif interrupts:
+                        record(CellOutcome(name=name, status="interrupted", error="the sweep was interrupted"))
+                    else:
+                        deaths[name] = deaths.get(name, 0) + 1
+                        if deaths[name] >= MAX_WORKER_DEATHS:
+                            record(CellOutcome(name=name, status="failed", error=(
+                                f"its process died {deaths[name]} times, last with exit code "
+                                f"{ended.process.exitcode} (see its log)")))
                         else:
-                            pending.append(cell)
-        except KeyboardInterrupt:
-            pool.shutdown(wait=True, cancel_futures=True)  # running cells stop at their next checkpoint
-            for future, cell in futures.items():
-                if cell.name in outcomes:
-                    continue
-                if future.done() and not future.cancelled() and future.exception() is None:
-                    record(future.result())
-                else:
-                    record(CellOutcome(name=cell.name, status="interrupted", error="the sweep was interrupted"))
-            raise
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+                            queue.appendleft(ended.cell)  # next: it resumes from its checkpoint
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+    if interrupts:
+        for cell in queue:
+            record(CellOutcome(name=cell.name, status="interrupted", error="the sweep was interrupted"))
+        raise KeyboardInterrupt("the sweep was interrupted")
     return [outcomes[cell.name] for cell in cells]

@@ -107,8 +107,10 @@ def run_cell(cell: Cell) -> CellOutcome:
 
     :param cell: the cell.
     """
-    from wayex.training.run import is_finished, read_config, read_summary, resume_run, train
+    from wayex.training.run import interrupt_requested, is_finished, read_config, read_summary, resume_run, train
 
+    if interrupt_requested():  # Ctrl-C reached this worker before the cell began: do not begin it
+        return CellOutcome(name=cell.name, status="interrupted", error="the sweep was interrupted")
     folder = cell.run_dir
     log = folder.parent / LOG_DIR / f"{cell.name}.log"
     log.parent.mkdir(parents=True, exist_ok=True)
@@ -165,7 +167,8 @@ def run_sweep(
     :param spec: the sweep.
     :param root: the folder of its cells (None: ``runs/sweeps/<name>``, with ``-smoke`` for a smoke run).
     :param engine: ``local`` (a process pool) or ``ray`` (Ray Tune).
-    :param workers: cells run at once (local: processes; Ray: the CPUs of a local Ray).
+    :param workers: cells run at once (local: processes; Ray: the CPUs of a local Ray; ignored with
+        ``address``, where the cluster's CPUs decide).
     :param address: Ray: the address of an existing cluster (None: start a local Ray).
     :param smoke: run the sweep's ``smoke`` budget instead (a separate root).
     :param on_outcome: called with each :class:`CellOutcome` as it arrives (progress lines).
@@ -194,15 +197,21 @@ def run_sweep(
             if on_outcome is not None:
                 on_outcome(outcome)
     todo = [cell for cell in cells if cell.name not in done]
+
+    def arrived(outcome: CellOutcome) -> None:
+        done[outcome.name] = outcome  # kept as they come: after Ctrl-C the engine returns nothing
+        if on_outcome is not None:
+            on_outcome(outcome)
+
     try:
         if todo and engine == "local":
             from wayex.experiments.local import run_local
 
-            done.update((o.name, o) for o in run_local(todo, workers=workers, on_outcome=on_outcome))
+            done.update((o.name, o) for o in run_local(todo, workers=workers, on_outcome=arrived))
         elif todo:
             from wayex.experiments.ray_engine import run_ray
 
-            done.update((o.name, o) for o in run_ray(todo, workers=workers, address=address, root=folder, on_outcome=on_outcome))
+            done.update((o.name, o) for o in run_ray(todo, workers=workers, address=address, root=folder, on_outcome=arrived))
     finally:  # after Ctrl-C too: the table shows what is there
         outcomes = [done.get(cell.name) or CellOutcome(name=cell.name, status="interrupted", error="the sweep was interrupted")
                     for cell in cells]

@@ -88,18 +88,20 @@ def record_demos(task_id: str, *, episodes: int = 1, seed: int = 0, max_attempts
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     entry = get_task(task_id)
     env = entry.make_env(seed=seed)
-    policy, source = expert_for(env)
     attempts = max_attempts or max(10, 3 * episodes)
     demos: list[Demonstration] = []
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="Constant\\(s\\) may be too high")
-        for i in range(attempts):
-            demo, success = rollout(env, policy, seed + i)
-            if success:
-                demos.append(Demonstration(**{**demo.__dict__, "source": source}))
-                if len(demos) == episodes:
-                    break
-    env.close()
+    try:
+        policy, source = expert_for(env)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Constant\\(s\\) may be too high")
+            for i in range(attempts):
+                demo, success = rollout(env, policy, seed + i)
+                if success:
+                    demos.append(Demonstration(**{**demo.__dict__, "source": source}))
+                    if len(demos) == episodes:
+                        break
+    finally:
+        env.close()
     if len(demos) < episodes:
         raise TaskError(f"the scripted expert of {task_id!r} succeeded in {len(demos)} of {attempts} episodes; asked for {episodes}")
     return demos
@@ -125,9 +127,9 @@ def measure_expert(task_id: str, *, episodes: int = 50, seed: int = 0) -> float:
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     env = get_task(task_id).make_env(seed=seed)
-    policy, _ = expert_for(env)
     successes = 0
     try:
+        policy, _ = expert_for(env)
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Constant\\(s\\) may be too high")
             for i in range(episodes):

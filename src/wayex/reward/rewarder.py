@@ -172,8 +172,9 @@ class WaypointRewarder:
         return [WaypointScore(int(i), bool(p), float(v)) for i, p, v in zip(idx, prox, vals)]
 
     def _score_one(self, x: np.ndarray) -> WaypointScore:
-        """:meth:`score` of one scaled state, in 1-D operations: it runs on every env step, where
-        the batched path's per-call overhead was 13-20 % of a Meta-World step (benchmarks/env_speed.py)."""
+        """:meth:`score` of one scaled state, in 1-D operations: it runs on every env step, and the
+        batched path's per-call overhead (about 3x this one's) is a noticeable share of a
+        sub-millisecond Meta-World step (``benchmarks/env_speed.py``)."""
         t = int(np.argmin(self._sq_norms - 2.0 * (self.waypoints @ x)))  # |x|^2 does not change the argmin
         offsets = np.abs(x - self.waypoints[t])
         widths = self.thresholds[t]

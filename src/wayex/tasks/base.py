@@ -162,3 +162,27 @@ class TaskEnv(gym.Env, abc.ABC):
     def _seed_placement(self, seed: int | None) -> None:
         if seed is not None:
             self._placement_rng = np.random.default_rng(seed)
+
+
+class StoredPlacementTaskEnv(TaskEnv):
+    """A task env that keeps its placement range and current placement itself (Fetch, robosuite).
+
+    Subclasses set ``_low`` and ``_high`` (the valid placement range) in their constructor and
+    ``_placement`` at every reset; Meta-World instead reads its own task vector.
+    """
+
+    _low: np.ndarray
+    _high: np.ndarray
+    _placement: np.ndarray
+
+    @property
+    def placement_low(self) -> np.ndarray:
+        return self._low.copy()
+
+    @property
+    def placement_high(self) -> np.ndarray:
+        return self._high.copy()
+
+    @property
+    def current_placement(self) -> np.ndarray:
+        return self._placement.copy()

@@ -27,7 +27,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from wayex.tasks.base import GoalLayout, TaskEntry, TaskEnv, TaskSpec
+from wayex.errors import TaskError
+from wayex.tasks.base import GoalLayout, StoredPlacementTaskEnv, TaskEntry, TaskEnv, TaskSpec
 
 GRIPPER = slice(0, 3)
 OBJECT = slice(3, 6)
@@ -106,8 +107,13 @@ def _placed_fetch_class() -> type:
     """
     # gymnasium-robotics 1.4.2 prints a notice about its Adroit envs' rewards to stderr on import;
     # it does not concern Fetch, and would otherwise open every `wayex` command on this task
-    with contextlib.redirect_stderr(io.StringIO()):
-        from gymnasium_robotics.envs.fetch.pick_and_place import MujocoFetchPickAndPlaceEnv
+    try:
+        with contextlib.redirect_stderr(io.StringIO()):
+            from gymnasium_robotics.envs.fetch.pick_and_place import MujocoFetchPickAndPlaceEnv
+    except ModuleNotFoundError as error:
+        raise TaskError(
+            f"the pick-and-place task needs gymnasium-robotics ({error}); install it with `pip install 'wayex[fetch]'`"
+        ) from None
 
     class PlacedFetchPickAndPlaceEnv(MujocoFetchPickAndPlaceEnv):
         """``_reset_sim`` and ``_sample_goal`` read :attr:`placement` instead of sampling."""
@@ -133,7 +139,7 @@ def _placed_fetch_class() -> type:
     return PlacedFetchPickAndPlaceEnv
 
 
-class FetchTaskEnv(TaskEnv):
+class FetchTaskEnv(StoredPlacementTaskEnv):
     """Fetch pick-and-place with wayex's sparse reward, a flat observation and placement control.
 
     Reward 0 on the step at which Fetch's own ``_is_success`` holds (the episode then terminates),
@@ -179,18 +185,6 @@ class FetchTaskEnv(TaskEnv):
     def unwrapped_fetch(self) -> Any:
         """The gymnasium-robotics env inside (for tests and the scripted controller)."""
         return self._fetch
-
-    @property
-    def placement_low(self) -> np.ndarray:
-        return self._low.copy()
-
-    @property
-    def placement_high(self) -> np.ndarray:
-        return self._high.copy()
-
-    @property
-    def current_placement(self) -> np.ndarray:
-        return self._placement.copy()
 
     def features(self, observation: np.ndarray) -> np.ndarray:
         return pick_and_place_features(observation)

@@ -395,6 +395,10 @@ class MetaWorldTaskEnv(TaskEnv):
         truncated = (not success) and self._steps >= self.spec_.episode_length
         return obs.astype(np.float32), (0.0 if success else -1.0), success, truncated, info
 
+    def close(self) -> None:
+        self._mw.close()
+        super().close()
+
 
 def _entry(spec: TaskSpec, features: Callable[[np.ndarray], np.ndarray]) -> TaskEntry:
     def make_env(*, seed: int | None = None) -> TaskEnv:

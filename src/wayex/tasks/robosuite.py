@@ -3,7 +3,8 @@
 Both run robosuite's default Panda controller (``OSC_POSE``: a 7-dim action of end-effector
 position delta, orientation delta as axis-angle and gripper, each in [-1, 1]) at 20 Hz, without a
 renderer or cameras, and with ``hard_reset=False``: a reset then restores the simulator state
-instead of rebuilding the MuJoCo model (about 1 ms against 750-1000 ms here).
+instead of rebuilding the MuJoCo model (a few ms against about a second here:
+``benchmarks/env_speed.py``, docs/results/env_speed.json).
 
 The flat observation is robosuite's low-dimensional state in a fixed order: the robot's
 proprioception (:data:`PROPRIO_KEYS`, 43 entries), the object state (:data:`LIFT_OBJECT_KEYS` or
@@ -30,7 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 from wayex.errors import TaskError
-from wayex.tasks.base import GoalLayout, TaskEntry, TaskEnv, TaskSpec
+from wayex.tasks.base import GoalLayout, StoredPlacementTaskEnv, TaskEntry, TaskEnv, TaskSpec
 
 EPISODE_LENGTH = 50
 """The paper's episode length for both robosuite tasks."""
@@ -133,7 +134,7 @@ def door_features(obs: np.ndarray) -> np.ndarray:
 
 
 def rs_lift_spec() -> TaskSpec:
-    """rs-lift: grasp a cube placed at a random position and yaw and lift it 2 cm off the table."""
+    """rs-lift: grasp a cube placed at a random position and yaw and lift it 4 cm off the table."""
     return TaskSpec(
         task_id="rs-lift",
         family="robosuite",
@@ -215,7 +216,7 @@ def import_robosuite() -> Any:
     try:
         import robosuite
     except ModuleNotFoundError as error:
-        raise TaskError(f"the robosuite tasks need robosuite ({error}); install it with `pip install robosuite==1.5.1`") from None
+        raise TaskError(f"the robosuite tasks need robosuite ({error}); install it with `pip install 'wayex[robosuite]'` (robosuite 1.5.1 and h5py)") from None
     return robosuite
 
 
@@ -246,7 +247,7 @@ def _sampler_class() -> type:
     return PlacementSampler
 
 
-class RobosuiteTaskEnv(TaskEnv):
+class RobosuiteTaskEnv(StoredPlacementTaskEnv):
     """A robosuite Panda env with wayex's sparse reward, a flat observation and placement control.
 
     Reward 0 at robosuite's own ``_check_success()`` (the episode then terminates), -1 otherwise;
@@ -322,18 +323,6 @@ class RobosuiteTaskEnv(TaskEnv):
     def unwrapped_robosuite(self) -> Any:
         """The robosuite env inside (for tests)."""
         return self._rs
-
-    @property
-    def placement_low(self) -> np.ndarray:
-        return self._low.copy()
-
-    @property
-    def placement_high(self) -> np.ndarray:
-        return self._high.copy()
-
-    @property
-    def current_placement(self) -> np.ndarray:
-        return self._placement.copy()
 
     def features(self, observation: np.ndarray) -> np.ndarray:
         return self._features_fn(np.asarray(observation, dtype=np.float64))

@@ -11,10 +11,13 @@ A checkpoint is the folder ``<run>/checkpoint/``:
 ``manifest.json``          written last: the step count and every file's size
 =========================  ================================================================
 
-It is assembled in a temporary folder beside it and renamed into place; the previous checkpoint
-is moved to ``checkpoint.old/`` first and removed once the new one is in place. A folder whose
-manifest is missing, or whose files do not match the sizes the manifest lists, is never loaded,
-so a crash at any moment leaves either the new checkpoint or the previous one to resume from.
+It is assembled in a temporary folder beside it and renamed into place; the previous complete
+checkpoint is moved to ``checkpoint.old/`` first and removed once the new one is in place. A
+folder whose manifest is missing, or whose files do not match the sizes the manifest lists, is
+never loaded, and no complete checkpoint is deleted before a newer complete one is in place, so a
+crash at any moment leaves the new checkpoint or the previous one to resume from (a crash between
+the manifest and the rename leaves the new one as a complete partial folder, which
+:func:`recover_partial` puts in place).
 """
 
 from __future__ import annotations
@@ -131,12 +134,25 @@ def write_checkpoint(
     write_bytes_atomic(partial / MANIFEST_FILE, lambda handle: handle.write(json.dumps(manifest, indent=2).encode()))
     _fsync_dir(partial)
 
+    return _install(partial, run_dir)
+
+
+def _install(complete: Path, run_dir: Path) -> Path:
+    """Rename a complete checkpoint folder to ``checkpoint/``, keeping a complete one loadable throughout.
+
+    Whichever of ``checkpoint/`` and ``checkpoint.old/`` is the one :func:`find_checkpoint` loads
+    stays on disk until ``complete`` has taken its place: only an incomplete folder, or one older
+    than a complete ``checkpoint/``, is deleted before the rename.
+    """
     final, previous = run_dir / CHECKPOINT_DIR, run_dir / PREVIOUS_DIR
-    if previous.exists():
-        shutil.rmtree(previous)
     if final.exists():
-        os.replace(final, previous)  # from here until the next rename, checkpoint.old is the one to load
-    os.replace(partial, final)
+        if _read_complete(final) is not None:
+            if previous.exists():
+                shutil.rmtree(previous)  # older than checkpoint/, which is complete
+            os.replace(final, previous)  # from here until the next rename, checkpoint.old is the one to load
+        else:
+            shutil.rmtree(final)  # half-written or damaged: checkpoint.old (if any) is still the one to load
+    os.replace(complete, final)
     _fsync_dir(run_dir)
     if previous.exists():
         shutil.rmtree(previous)
@@ -187,13 +203,23 @@ def remove_checkpoints(run_dir: Path) -> None:
             shutil.rmtree(path)
 
 
-def remove_partial(run_dir: Path) -> None:
-    """Delete the half-written checkpoint folders a killed run left behind.
+def recover_partial(run_dir: Path) -> None:
+    """Settle the partial checkpoint folders a killed run left behind, before a resume.
+
+    A partial folder whose manifest was written (the kill came before its rename) is the newest
+    complete checkpoint: it is put in place as ``checkpoint/`` when it is newer than the one
+    :func:`find_checkpoint` would load. Every other partial folder is deleted.
 
     :param run_dir: the run folder.
     """
-    for path in run_dir.iterdir() if run_dir.is_dir() else ():
-        if path.is_dir() and path.name.startswith(PARTIAL_PREFIX):
+    partials = [p for p in (run_dir.iterdir() if run_dir.is_dir() else ()) if p.is_dir() and p.name.startswith(PARTIAL_PREFIX)]
+    complete = [(found.timesteps, found.path) for found in map(_read_complete, partials) if found is not None]
+    newest = max(complete, default=None)
+    current = find_checkpoint(run_dir)
+    if newest is not None and (current is None or newest[0] > current.timesteps):
+        _install(newest[1], run_dir)
+    for path in partials:
+        if path.exists():
             shutil.rmtree(path)
 
 

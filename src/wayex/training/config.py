@@ -102,7 +102,7 @@ class TrainConfig:
     torch_threads: int | None = None
     """torch intra-op threads (None: torch's default)."""
     fast_update: bool = False
-    """The optimised SAC update (fused Adam, no wasted critic gradients, one host sync per train() call): the same losses and parameters to float tolerance (not to the bit: fused Adam rounds differently); SAC-based methods and their optimizers (benchmarks/throughput.py)."""
+    """The optimised SAC update (fused Adam, no wasted critic gradients, logged values kept on the device and read once per train() call; the batches still reach the device by blocking copies): the same losses and parameters to float tolerance (not to the bit: fused Adam rounds differently). The SAC-based methods get the whole of it, the others fused Adam alone; benchmarks/throughput.py times the whole update against the reference one."""
     progress: bool = True
     """Show a progress bar."""
     extra: dict[str, Any] = field(default_factory=dict)

@@ -25,13 +25,13 @@ from wayex.demo import Demonstration, load_demos, save_demos
 from wayex.errors import DemoError, RunFolderError
 from wayex.experts import record_demos
 from wayex.io import atomic_path, write_bytes_atomic, write_json_atomic, write_yaml_atomic
-from wayex.methods import FlatObservationPolicy, build_model, check_task, get_method, model_class, wrap_env
+from wayex.methods import FlatObservationPolicy, build_model, check_task, get_method, training_class, wrap_env
 from wayex.reward import WaypointRewardConfig, WaypointRewarder
 from wayex.tasks import get_task
 from wayex.training.callbacks import CheckpointCallback, EvaluationCallback, ProgressCallback, WaypointLoggingCallback
 import wayex.training.checkpoint as ckpt
 from wayex.training.checkpoint import (
-    Checkpoint, capture_rng, find_checkpoint, remove_checkpoints, remove_partial, restore_rng, write_checkpoint,
+    Checkpoint, capture_rng, find_checkpoint, recover_partial, remove_checkpoints, restore_rng, write_checkpoint,
 )
 from wayex.training.config import TrainConfig
 from wayex.training.plots import read_evaluations
@@ -199,15 +199,38 @@ def _clear_outputs(run_dir: Path) -> None:
     remove_checkpoints(run_dir)
 
 
+_interrupt_requested = threading.Event()
+
+
+def request_interrupt() -> None:
+    """Note, process-wide, that this process was asked to stop (a sweep worker's Ctrl-C handler calls it).
+
+    A run that starts after it stops at its first checkpoint point, and
+    :func:`~wayex.experiments.runner.run_cell` starts no cell at all: a Ctrl-C that reaches a sweep
+    worker between two runs, or before its run installs its own handler, is not lost.
+    """
+    _interrupt_requested.set()
+
+
+def interrupt_requested() -> bool:
+    """Whether :func:`request_interrupt` was called in this process."""
+    return _interrupt_requested.is_set()
+
+
 @contextlib.contextmanager
 def _stop_on_signals(checkpointer: CheckpointCallback) -> Iterator[None]:
     """While training: the first Ctrl-C (or SIGTERM) asks for a checkpoint and a clean stop, a second one aborts."""
+    signals = 1 if interrupt_requested() else 0  # one that came before training is the first
+    if signals:
+        checkpointer.request_stop()
     if threading.current_thread() is not threading.main_thread():
         yield  # signal handlers belong to the main thread (a Ray worker runs trials in others)
         return
 
     def handler(signum: int, frame: Any) -> None:
-        if checkpointer.stop_requested:
+        nonlocal signals
+        signals += 1
+        if signals > 1:
             raise KeyboardInterrupt("interrupted twice: stopped without a new checkpoint")
         checkpointer.request_stop()
 
@@ -221,38 +244,45 @@ def _stop_on_signals(checkpointer: CheckpointCallback) -> Iterator[None]:
 
 def _run(config: TrainConfig, run_dir: Path, *, resume: bool) -> RunResult:
     """The one code path of a run, fresh (``resume=False``) or continued from ``run_dir``'s checkpoint."""
+    with contextlib.ExitStack() as closing:  # the envs are closed on every way out, a raise included
+        return _run_closing(config, run_dir, resume=resume, closing=closing)
+
+
+def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: contextlib.ExitStack) -> RunResult:
     entry = get_task(config.task)
     spec = entry.spec
     method = get_method(config.method)
     if resume:
-        remove_partial(run_dir)
+        recover_partial(run_dir)
     checkpoint = find_checkpoint(run_dir) if resume else None
-    if checkpoint is None:
-        demo, demos = resolve_demos(config)
-    else:  # the run's own demonstrations, start/goal demo first (as train() saved them)
+    # a resumed run learns from its own demonstrations, start/goal demo first (as train() saved them),
+    # even when it starts again from step 0: config.demo may have changed or been recorded anew since
+    own_demos = checkpoint is not None or (resume and (run_dir / DEMO_FILE).is_file())
+    if own_demos:
         demos = load_demos(run_dir / DEMO_FILE, task_id=config.task, feature_names=spec.feature_names)
         demo = demos[0]
+    else:
+        demo, demos = resolve_demos(config)
     demo.check_task(config.task, spec.feature_names)
     check_task(method, spec, config)
     train_env = entry.make_env(seed=config.seed)
+    closing.callback(train_env.close)  # it is also the vec env's only env: that one is never closed itself
     if method.learns_from_demo_transitions:  # refuse state-only or foreign demos before anything is written
-        try:
-            check_demonstrations(
-                demos, obs_shape=train_env.observation_space.shape,
-                action_dim=int(np.prod(train_env.action_space.shape)), method=method.name,
-            )
-        except DemoError:
-            train_env.close()
-            raise
+        check_demonstrations(
+            demos, obs_shape=train_env.observation_space.shape,
+            action_dim=int(np.prod(train_env.action_space.shape)), method=method.name,
+        )
     if config.torch_threads is not None:
         th.set_num_threads(config.torch_threads)
     if checkpoint is None:
         if resume:
             _clear_outputs(run_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
-        write_yaml_atomic(run_dir / CONFIG_FILE, config.to_dict())
-        # the demo that gives the start/goal comes first: load_run reads demonstration 0
-        save_demos(run_dir / DEMO_FILE, [demo] + [d for d in demos if d is not demo])
+        if not resume:  # a resumed run keeps the config.yaml and demo.npz it was started with
+            write_yaml_atomic(run_dir / CONFIG_FILE, config.to_dict())
+        if not own_demos:
+            # the demo that gives the start/goal comes first: load_run reads demonstration 0
+            save_demos(run_dir / DEMO_FILE, [demo] + [d for d in demos if d is not demo])
 
     train_env.set_placement("demo", demo.placement)
     rewarder: WaypointRewarder | None = None
@@ -273,8 +303,13 @@ def _run(config: TrainConfig, run_dir: Path, *, resume: bool) -> RunResult:
         model = build_model(method, config, vec_env, demos, tensorboard_log=str(run_dir / "tb"))
     else:
         model = _load_checkpoint(checkpoint, method, config, vec_env, rewarder, schedule, run_dir)
+    if schedule is not None:
+        # SB3 resets the env in learn() before any callback's on_training_start: sigma (restored
+        # from a checkpoint, or the initial one) must be set for that first episode already
+        train_env.set_sigma(schedule.sigma)
 
     eval_env = entry.make_env(seed=config.seed + 1)
+    closing.callback(eval_env.close)
     evaluation = EvaluationCallback(
         eval_env=eval_env,
         policy=FlatObservationPolicy(model, spec.goal_layout) if method.goal_conditioned else None,
@@ -310,6 +345,7 @@ def _run(config: TrainConfig, run_dir: Path, *, resume: bool) -> RunResult:
         state = checkpoint.read_state()
         evaluation.load_state_dict(state["evaluation"])
         progress.load_state_dict(state["progress"])
+        # last before learn(): its first reset draws the placement from the restored generator
         restore_rng(state["rng"], task_env=task_env, model=model)
     aborted = False
     with _stop_on_signals(checkpointer):
@@ -323,32 +359,34 @@ def _run(config: TrainConfig, run_dir: Path, *, resume: bool) -> RunResult:
     interrupted = aborted or checkpointer.stopped_at is not None
     stopped = find_checkpoint(run_dir) if checkpointer.stopped_at is not None else None
     if stopped is not None and stopped.timesteps == checkpointer.stopped_at:
-        # the checkpoint of the stop is the consistent state: make the run folder's model agree with it
-        with atomic_path(run_dir / MODEL_FILE, suffix=".zip") as tmp:
-            shutil.copyfile(stopped.path / ckpt.MODEL_FILE, tmp)
+        # the checkpoint of the stop is the consistent state: make the run folder's files agree with
+        # it (the env took one more step after it, which may have moved the rewarder and sigma)
+        for name, suffix in ((MODEL_FILE, ".zip"), (REWARDER_FILE, ".npz"), (CURRICULUM_FILE, ".json")):
+            if stopped.has(name):  # the run folder's names are the checkpoint's
+                with atomic_path(run_dir / name, suffix=suffix) as tmp:
+                    shutil.copyfile(stopped.path / name, tmp)
     else:  # finished, or stopped before its first step (nothing to checkpoint)
         _save_model(model, run_dir / MODEL_FILE)
-    _save_state(run_dir, rewarder, schedule)
+        _save_state(run_dir, rewarder, schedule)
     timesteps = checkpointer.stopped_at if checkpointer.stopped_at is not None else int(model.num_timesteps)
     evaluations = evaluation.rows
+    last = evaluations[-1] if evaluations else {}  # none: interrupted twice during the first evaluation
     summary = {
         "interrupted": interrupted,
         "run_name": config.run_name,
         "timesteps": timesteps,
-        "final_success_demo": evaluations[-1]["success_demo"],
-        "final_success_sigma": evaluations[-1]["success_sigma"],
+        "final_success_demo": last.get("success_demo"),
+        "final_success_sigma": last.get("success_sigma"),
         "steps_to_80pct_demo": steps_to_success(evaluations, 0.8),
         "final_sigma": schedule.sigma if schedule else 0.0,
         "best_waypoint": evaluation.best_waypoint,
         "num_waypoints": demo.num_states,
-        "wall_time_s": evaluations[-1]["wall_time"],
+        "wall_time_s": last.get("wall_time"),
         "resumed_from_step": checkpoint.timesteps if checkpoint is not None else None,
     }
     write_json_atomic(run_dir / SUMMARY_FILE, summary)
     if not interrupted:
         remove_checkpoints(run_dir)  # it holds the replay buffer; a finished run is never resumed
-    vec_env.close()
-    eval_env.close()
     if interrupted:
         raise KeyboardInterrupt(
             f"training interrupted at step {timesteps}; resume with `wayex train --resume {run_dir}`"
@@ -364,9 +402,13 @@ def _load_checkpoint(
     rewarder: WaypointRewarder | None, schedule: SigmaSchedule | None, run_dir: Path,
 ) -> Any:
     """The model, its replay buffer and the rewarder and curriculum state of a checkpoint."""
-    cls = model_class(method, config.algo)
+    cls = training_class(method, config)  # the class train() built: --fast-update's CriticTargetSAC included
     # force_reset (SB3's default with an env): the env starts a new episode, see docs/design.md
     model = cls.load(checkpoint.path / ckpt.MODEL_FILE, env=vec_env, device=config.device)
+    # load() reseeds the model and asks the vec env to reseed its env at the next reset (SB3's
+    # set_random_seed): that reset would replace the placement and np_random generators that
+    # restore_rng puts back, so the first episode after a resume draws from the restored ones
+    vec_env._reset_seeds()
     model.load_replay_buffer(checkpoint.path / ckpt.BUFFER_FILE, truncate_last_traj=True)
     model.tensorboard_log = str(run_dir / "tb")  # the folder may have moved since
     if rewarder is not None:
@@ -409,7 +451,7 @@ def load_run(run_dir: str | Path) -> tuple[TrainConfig, Any, Demonstration]:
             raise RunFolderError(f"{str(folder)!r} is not a finished wayex run folder: {name} is missing")
     config = TrainConfig.from_dict(yaml.safe_load((folder / CONFIG_FILE).read_text()))
     method = get_method(config.method)
-    cls = model_class(method, config.algo)
+    cls = training_class(method, config)
     if method.goal_conditioned:
         # SB3 rebuilds a HerReplayBuffer at load, which needs the env's compute_reward
         entry = get_task(config.task)
