@@ -8,6 +8,8 @@ pre-trained on them. ``wayex methods`` prints the registry; the paper's Table I 
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -240,6 +242,15 @@ def check_task(method: MethodSpec, task: TaskSpec, config: Any) -> None:
 
     :raises ConfigError: saying what to change.
     """
+    scale = getattr(config, "feature_scale", None)
+    if scale is not None and method.uses_waypoints:
+        if len(scale) != task.num_features:
+            raise ConfigError(
+                f"--feature-scale gives {len(scale)} weights; {task.task_id} has {task.num_features} features "
+                f"({', '.join(task.feature_names)})"
+            )
+        if not all(math.isfinite(w) and w > 0 for w in scale):
+            raise ConfigError(f"--feature-scale weights must be finite and > 0, got {list(scale)}")
     if method.goal_conditioned:
         goal_layout(method, task)
         if config.learning_starts <= task.episode_length:

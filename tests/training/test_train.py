@@ -84,3 +84,30 @@ def test_same_seed_same_run(tmp_path):
     b = WayExSAC.load(second.run_dir / "model.zip", device="cpu")
     for pa, pb in zip(a.policy.parameters(), b.policy.parameters()):
         np.testing.assert_array_equal(pa.detach().numpy(), pb.detach().numpy())
+
+
+def test_feature_scale_overrides_the_tasks_weights_and_a_wrong_length_is_refused_before_anything_is_written(tmp_path):
+    from wayex.demo import load_demos
+    from wayex.errors import ConfigError
+    from wayex.training.run import build_rewarder
+
+    weights = (1.0, 1.0, 1.0, 2.0, 2.0, 2.0, 0.5)
+    config = TrainConfig(feature_scale=weights, **TINY)
+    demo = load_demos(wayex_demo_file(tmp_path))[0]
+    np.testing.assert_array_equal(build_rewarder(config, demo).feature_scale, weights)
+    np.testing.assert_array_equal(build_rewarder(TrainConfig(**TINY), demo).feature_scale,
+                                  (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.02))  # door-open's own
+    out = tmp_path / "run"
+    with pytest.raises(ConfigError, match="--feature-scale gives 2 weights; door-open has 7 features"):
+        train(TrainConfig(feature_scale=(1.0, 2.0), out=str(out), demo=wayex_demo_file(tmp_path), **TINY))
+    assert not out.exists()
+
+
+def wayex_demo_file(folder) -> str:
+    from wayex.demo import save_demos
+    from wayex.experts import record_demos
+
+    path = folder / "demo.npz"
+    if not path.exists():
+        save_demos(path, record_demos("door-open", episodes=1, seed=0))
+    return str(path)

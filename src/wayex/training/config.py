@@ -81,6 +81,8 @@ class TrainConfig:
     """Score a state just outside its nearest waypoint's box r(t) - slope * (box-widths outside) instead of the far value (0: Eq. 3 as written)."""
     inside_value_slope: float = 0.0
     """Score a state inside its nearest waypoint's box r(t) - slope * (RMS offset from the waypoint in box half-widths), so the value points at the demo's state (0: Eq. 3, flat inside)."""
+    feature_scale: tuple[float, ...] | None = None
+    """Per-feature weights before the waypoint distances and thresholds, one per task feature (none: the task's own, `wayex tasks`); the paper leaves them open."""
     expansion: bool = True
     """Knowledge expansion (Eq. 4): grow the start/goal noise sigma while the agent succeeds."""
     expansion_window: int = 25

@@ -107,7 +107,8 @@ def build_rewarder(config: TrainConfig, demo: Demonstration) -> WaypointRewarder
         near_value_slope=config.near_value_slope,
         inside_value_slope=config.inside_value_slope,
     )
-    return WaypointRewarder(demo_features=demo.states, config=reward_config, feature_scale=np.array(spec.feature_scale))
+    scale = config.feature_scale if config.feature_scale is not None else spec.feature_scale
+    return WaypointRewarder(demo_features=demo.states, config=reward_config, feature_scale=np.array(scale, dtype=np.float64))
 
 
 def _save_state(run_dir: Path, rewarder: WaypointRewarder | None, schedule: SigmaSchedule | None) -> None:
