@@ -22,9 +22,10 @@ CASES = [("door-open", dict(method=name)) for name in method_names() if name != 
 
 
 def tiny_budget(task: str) -> dict:
-    """Just past learning_starts, which HER needs above one episode; evaluated at the start and the end."""
+    """At least 200 steps, past learning_starts (which HER needs above one episode); evaluated at the start and the end."""
     starts = get_task(task).spec.episode_length + 10
-    return {**TINY, "learning_starts": starts, "steps": starts + 60, "eval_freq": starts + 60}
+    steps = max(starts + 60, 200)
+    return {**TINY, "learning_starts": starts, "steps": steps, "eval_freq": steps}
 
 
 @pytest.fixture(scope="module")
