@@ -27,7 +27,7 @@ class PickAndPlaceGains:
     :param grasp_depth: how far below the object's centre the grip site aims when descending.
     :param grasp_tolerance: height error at which the gripper starts closing.
     :param close_steps: steps spent closing the fingers before lifting.
-    :param lift: height above the table at which the carry starts moving sideways.
+    :param lift: height above the grasp point at which the carry starts moving sideways.
     """
 
     gain: float = 0.8

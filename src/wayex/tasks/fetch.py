@@ -154,7 +154,7 @@ class FetchTaskEnv(StoredPlacementTaskEnv):
     that breaks it is pushed radially out to that distance. In ``uniform`` mode placements follow
     Fetch's own distribution, including its ``target_in_the_air`` rule (the goal on the table half
     the time, else lifted by U(0, 0.45)), except that a goal the object already reaches at the
-    start is drawn again (3.4 % of Fetch's draws; such an episode "succeeds" on its first step
+    start is drawn again (about 3-4 % of Fetch's draws by a Monte-Carlo of its sampling rule; such an episode "succeeds" on its first step
     and would make a 2-state demo); in ``demo`` mode ``goal_z`` alone says where the goal is.
 
     :param spec: the task's spec.
