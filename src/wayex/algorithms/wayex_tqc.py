@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import numpy as np
 import torch as th
 from sb3_contrib import TQC
 from sb3_contrib.common.utils import quantile_huber_loss
 from stable_baselines3.common.utils import polyak_update
 
-from wayex.algorithms.sac_loop import entropy_coefficient_step
+from wayex.algorithms.sac_loop import FIRST_KEYS, LAST_KEYS, entropy_coefficient_step
 from wayex.algorithms.train_log import HostLog, record_means
 from wayex.algorithms.wayex_base import WayExMixin
 
@@ -52,7 +51,6 @@ class WayExTQC(WayExMixin, TQC):
             optimizers += [self.ent_coef_optimizer]
         self._update_learning_rate(optimizers)
 
-        ent_coef_losses, ent_coefs, actor_losses, critic_losses = [], [], [], []
         stats = HostLog()
         for gradient_step in range(gradient_steps):
             replay_data = self._sample_waypoint_batch(batch_size)
@@ -64,8 +62,8 @@ class WayExTQC(WayExMixin, TQC):
 
             ent_coef, ent_coef_loss = entropy_coefficient_step(self, log_prob)
             if ent_coef_loss is not None:
-                ent_coef_losses.append(ent_coef_loss.item())
-            ent_coefs.append(ent_coef.item())
+                stats.append("train/ent_coef_loss", ent_coef_loss)
+            stats.append("train/ent_coef", ent_coef)
 
             with th.no_grad():
                 next_values = self._next_values(replay_data.next_observations, ent_coef)
@@ -78,14 +76,14 @@ class WayExTQC(WayExMixin, TQC):
             current_quantiles = self.critic(replay_data.observations, replay_data.actions)
             stats.append("train/q_mean", current_quantiles[:, 0].mean())
             critic_loss = quantile_huber_loss(current_quantiles, target_quantiles, sum_over_quantiles=False)
-            critic_losses.append(critic_loss.item())
+            stats.append("train/critic_loss", critic_loss)
             self.critic.optimizer.zero_grad()
             critic_loss.backward()
             self.critic.optimizer.step()
 
             qf_pi = self.critic(replay_data.observations, actions_pi).mean(dim=2).mean(dim=1, keepdim=True)
             actor_loss = (ent_coef * log_prob - qf_pi).mean()
-            actor_losses.append(actor_loss.item())
+            stats.append("train/actor_loss", actor_loss)
             self.actor.optimizer.zero_grad()
             actor_loss.backward()
             self.actor.optimizer.step()
@@ -97,9 +95,4 @@ class WayExTQC(WayExMixin, TQC):
 
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/ent_coef", np.mean(ent_coefs))
-        self.logger.record("train/actor_loss", np.mean(actor_losses))
-        self.logger.record("train/critic_loss", np.mean(critic_losses))
-        record_means(self.logger, stats.means(), first=("train/q_mean",))
-        if ent_coef_losses:
-            self.logger.record("train/ent_coef_loss", np.mean(ent_coef_losses))
+        record_means(self.logger, stats.means(), first=FIRST_KEYS, last=LAST_KEYS)
