@@ -209,20 +209,26 @@ def training_class(method: MethodSpec, config: Any) -> type:
     return cls
 
 
-def wrap_env(method: MethodSpec, env: gym.Env, task: TaskSpec, rewarder: Any | None = None) -> gym.Env:
+def wrap_env(
+    method: MethodSpec, env: gym.Env, task: TaskSpec, rewarder: Any | None = None, *, observe_waypoints: bool = False
+) -> gym.Env:
     """The training env of a method: the task env with the method's reward and observation view.
 
     :param method: a registered method.
     :param env: the task env.
     :param task: its spec.
     :param rewarder: the waypoint rewarder (WayEx only).
+    :param observe_waypoints: append the waypoint score to the observations (WayEx only).
     """
-    from wayex.wrappers import DenseRewardWrapper, GoalConditionedView, WaypointRewardWrapper
+    from wayex.wrappers import DenseRewardWrapper, GoalConditionedView, WaypointObservationWrapper, WaypointRewardWrapper
 
+    if observe_waypoints and not method.uses_waypoints:
+        raise ConfigError(f"--observe-waypoints needs a waypoint rewarder, and {method.name} has none (use --method wayex)")
     if method.uses_waypoints:
         if rewarder is None:
             raise ValueError("wayex needs a waypoint rewarder")
-        return WaypointRewardWrapper(env, rewarder)
+        scored = WaypointRewardWrapper(env, rewarder)
+        return WaypointObservationWrapper(scored, rewarder) if observe_waypoints else scored
     if method.reward == "dense":
         return DenseRewardWrapper(env, episode_length=task.episode_length)
     if method.goal_conditioned:

@@ -111,3 +111,22 @@ def wayex_demo_file(folder) -> str:
     if not path.exists():
         save_demos(path, record_demos("door-open", episodes=1, seed=0))
     return str(path)
+
+
+def test_a_run_that_observes_waypoints_evaluates_on_the_task_envs_own_observations(tmp_path):
+    from wayex.wrappers import WaypointObservationPolicy
+
+    config = TrainConfig(out=str(tmp_path / "run"), observe_waypoints=True, **{**TINY, "steps": 200, "eval_freq": 200})
+    result = train(config)
+    _, model, _ = load_run(result.run_dir)
+    assert isinstance(model, WaypointObservationPolicy)
+    assert model.model.observation_space.shape == (39 + 3,)  # door-open's observation and the three entries
+    report = evaluate_run(result.run_dir, episodes=1)
+    assert set(report["placements"]) == {"demo", "trained_sigma", "full_distribution"}
+
+
+def test_observing_waypoints_needs_a_waypoint_method():
+    from wayex.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="--observe-waypoints needs a waypoint rewarder"):
+        TrainConfig(method="sac-sparse", observe_waypoints=True)

@@ -81,6 +81,8 @@ class TrainConfig:
     """Score a state just outside its nearest waypoint's box r(t) - slope * (box-widths outside) instead of the far value (0: Eq. 3 as written)."""
     inside_value_slope: float = 0.0
     """Score a state inside its nearest waypoint's box r(t) - slope * (RMS offset from the waypoint in box half-widths), so the value points at the demo's state (0: Eq. 3, flat inside)."""
+    observe_waypoints: bool = False
+    """Append the waypoint score of each state (value, proximal flag, progress along the demo) to what the policy and critics observe, so the critic need not smooth over the box edges (not in the paper; docs/design.md)."""
     feature_scale: tuple[float, ...] | None = None
     """Per-feature weights before the waypoint distances and thresholds, one per task feature (none: the task's own, `wayex tasks`); the paper leaves them open."""
     expansion: bool = True
@@ -126,6 +128,8 @@ class TrainConfig:
             )
         if self.action_noise < 0:
             raise ConfigError(f"--action-noise must be >= 0, got {self.action_noise}")
+        if self.observe_waypoints and not method.uses_waypoints:
+            raise ConfigError(f"--observe-waypoints needs a waypoint rewarder, and {self.method} has none (use --method wayex)")
         if method.pretraining and self.ent_coef == "auto":
             object.__setattr__(self, "ent_coef", "0")  # AWAC has no entropy term: say so in config.yaml
         if self.pretrain_steps < 0 or self.her_goals < 1 or not self.awac_lambda > 0:

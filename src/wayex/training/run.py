@@ -28,6 +28,7 @@ from wayex.io import atomic_path, write_bytes_atomic, write_json_atomic, write_y
 from wayex.methods import FlatObservationPolicy, build_model, check_task, get_method, training_class, wrap_env
 from wayex.reward import WaypointRewardConfig, WaypointRewarder
 from wayex.tasks import get_task
+from wayex.wrappers import WaypointObservationPolicy
 from wayex.training.callbacks import CheckpointCallback, EvaluationCallback, ProgressCallback, WaypointLoggingCallback
 import wayex.training.checkpoint as ckpt
 from wayex.training.checkpoint import (
@@ -109,6 +110,25 @@ def build_rewarder(config: TrainConfig, demo: Demonstration) -> WaypointRewarder
     )
     scale = config.feature_scale if config.feature_scale is not None else spec.feature_scale
     return WaypointRewarder(demo_features=demo.states, config=reward_config, feature_scale=np.array(scale, dtype=np.float64))
+
+
+def eval_policy(model: Any, method: Any, spec: Any, config: TrainConfig, rewarder: WaypointRewarder | None, env: Any) -> Any:
+    """What acts on the task env's own observations for ``model``: None where the model itself does.
+
+    :param model: the trained model.
+    :param method: its method.
+    :param spec: the task's spec.
+    :param config: the run's config.
+    :param rewarder: the run's rewarder (needed with ``observe_waypoints``).
+    :param env: a task env of the run's task (its ``features``).
+    """
+    if method.goal_conditioned:
+        return FlatObservationPolicy(model, spec.goal_layout)
+    if config.observe_waypoints:
+        if rewarder is None:
+            raise ValueError("observe_waypoints needs the run's rewarder")
+        return WaypointObservationPolicy(model, rewarder, env.unwrapped.features)
+    return None
 
 
 def _save_state(run_dir: Path, rewarder: WaypointRewarder | None, schedule: SigmaSchedule | None) -> None:
@@ -296,7 +316,7 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
     ) if config.expansion else None
     if method.uses_waypoints:
         rewarder = build_rewarder(config, demo)
-    wrapped = wrap_env(method, train_env, spec, rewarder)
+    wrapped = wrap_env(method, train_env, spec, rewarder, observe_waypoints=config.observe_waypoints)
     vec_env = DummyVecEnv([lambda: Monitor(wrapped)])
     model: Any
     if checkpoint is None:
@@ -313,7 +333,7 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
     closing.callback(eval_env.close)
     evaluation = EvaluationCallback(
         eval_env=eval_env,
-        policy=FlatObservationPolicy(model, spec.goal_layout) if method.goal_conditioned else None,
+        policy=eval_policy(model, method, spec, config, rewarder, eval_env),
         run_dir=run_dir,
         eval_freq=config.eval_freq,
         episodes=config.eval_episodes,
@@ -461,6 +481,13 @@ def load_run(run_dir: str | Path) -> tuple[TrainConfig, Any, Demonstration]:
     else:
         model = cls.load(folder / MODEL_FILE, device="cpu")
     demo = load_demos(folder / DEMO_FILE, task_id=config.task)[0]
+    if config.observe_waypoints:
+        rewarder = build_rewarder(config, demo)
+        if (folder / REWARDER_FILE).is_file():
+            with np.load(folder / REWARDER_FILE) as state:
+                rewarder.load_state_dict(dict(state))
+        # the policy keeps this env for its features (a pure function of the observation)
+        model = eval_policy(model, method, get_task(config.task).spec, config, rewarder, get_task(config.task).make_env(seed=config.seed))
     return config, model, demo
 
 

@@ -2,11 +2,20 @@
 
 Reward wrappers: :class:`WaypointRewardWrapper` drives the waypoint rewarder (WayEx),
 :class:`DenseRewardWrapper` pays the task's dense reward (SAC (D)). Observation wrappers:
-:class:`GoalConditionedView` gives HER its goal-conditioned dict.
+:class:`GoalConditionedView` gives HER its goal-conditioned dict, :class:`WaypointObservationWrapper`
+lets WayEx's policy and critics see the waypoint score (with :class:`WaypointObservationPolicy`
+for acting on the task env's own observations).
 """
 
 from wayex.wrappers.dense import DenseRewardWrapper
 from wayex.wrappers.goal import GoalConditionedView
 from wayex.wrappers.waypoint import WaypointRewardWrapper
+from wayex.wrappers.waypoint_observation import WaypointObservationPolicy, WaypointObservationWrapper
 
-__all__ = ["DenseRewardWrapper", "GoalConditionedView", "WaypointRewardWrapper"]
+__all__ = [
+    "DenseRewardWrapper",
+    "GoalConditionedView",
+    "WaypointObservationPolicy",
+    "WaypointObservationWrapper",
+    "WaypointRewardWrapper",
+]

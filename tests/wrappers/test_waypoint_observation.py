@@ -1,0 +1,65 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from wayex.reward import WaypointRewardConfig, WaypointRewarder
+from wayex.wrappers import WaypointObservationPolicy, WaypointObservationWrapper, WaypointRewardWrapper
+
+
+def make_rewarder(states):
+    return WaypointRewarder(
+        demo_features=states,
+        config=WaypointRewardConfig(gamma=0.9, max_episode_steps=20, initial_threshold=0.02, threshold_step_multiplier=0.0),
+    )
+
+
+def test_observation_carries_the_score_of_the_state_it_belongs_to(point_env, point_demo_states):
+    rewarder = make_rewarder(point_demo_states)
+    env = WaypointObservationWrapper(WaypointRewardWrapper(point_env, rewarder), rewarder)
+    raw_dim = point_env.observation_space.shape[0]
+    assert env.observation_space.shape == (raw_dim + 3,)
+    obs, info = env.reset(seed=0)
+    assert obs[raw_dim:].tolist() == pytest.approx([rewarder.values[0] / abs(rewarder.far_value), 1.0, 0.0])
+    obs, _, _, _, info = env.step(np.array([-1.0, 0.0], dtype=np.float32))  # along the demo to waypoint 1
+    assert info["waypoint_index"] == 1
+    assert obs[raw_dim:].tolist() == pytest.approx([rewarder.values[1] / abs(rewarder.far_value), 1.0, 1 / 8])
+    obs, _, _, _, info = env.step(np.array([0.0, 1.0], dtype=np.float32))  # off the demo: the far value, -1
+    assert not info["waypoint_proximal"]
+    assert obs[raw_dim:2 + raw_dim].tolist() == [-1.0, 0.0]
+    assert env.observation_space.contains(obs)
+
+
+def test_the_wrapped_env_passes_gymnasiums_check(point_env, point_demo_states):
+    rewarder = make_rewarder(point_demo_states)
+    check_env(WaypointObservationWrapper(WaypointRewardWrapper(point_env, rewarder), rewarder), skip_render_check=True)
+
+
+def test_the_policy_adapter_appends_what_the_wrapper_appends_and_grows_nothing(point_env, point_demo_states):
+    rewarder = make_rewarder(point_demo_states)
+    env = WaypointObservationWrapper(WaypointRewardWrapper(point_env, rewarder), rewarder)
+    seen = []
+
+    class Recorder:
+        def predict(self, observation, deterministic=False):
+            seen.append(np.array(observation))
+            return np.zeros(2, dtype=np.float32), None
+
+    adapter = WaypointObservationPolicy(Recorder(), rewarder, point_env.features)
+    obs, _ = env.reset(seed=0)
+    raw = point_env.observation_space.shape[0]
+    for action in ([-1.0, 0.0], [0.0, 1.0], [0.0, 1.0]):
+        adapter.predict(obs[:raw])
+        np.testing.assert_allclose(seen[-1], obs, rtol=1e-6)
+        obs, *_ = env.step(np.array(action, dtype=np.float32))
+    misses = rewarder.miss_counts.copy()
+    adapter.predict(np.stack([obs[:raw]] * 4))  # a batch; scoring for the policy never counts a miss
+    assert seen[-1].shape == (4, raw + 3)
+    np.testing.assert_array_equal(rewarder.miss_counts, misses)
+
+
+def test_needs_the_reward_wrapper_below_it(point_env, point_demo_states):
+    rewarder = make_rewarder(point_demo_states)
+    with pytest.raises(KeyError, match="wrap a WaypointRewardWrapper"):
+        WaypointObservationWrapper(point_env, rewarder).reset(seed=0)
