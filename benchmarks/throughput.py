@@ -146,6 +146,19 @@ def limits(batch: int, peak_gflops: float, device: str, hidden: tuple[int, ...] 
 
 
 ALGOS = ("sb3-sac", "wayex", "wayex-fast")
+SBX_ALGO = "sbx-sac"  # measured too where sbx (``pip install sbx-rl``, the JAX port of SB3) imports
+
+
+def algorithms(include_sbx: bool) -> tuple[str, ...]:
+    """The algorithms to measure: :data:`ALGOS`, and sbx's SAC where asked for and installed."""
+    if not include_sbx:
+        return ALGOS
+    try:
+        import sbx  # noqa: F401
+    except ImportError:
+        print("sbx is not installed (pip install sbx-rl): measuring the torch algorithms only", flush=True)
+        return ALGOS
+    return (*ALGOS, SBX_ALGO)
 BUFFER_INFO = {"waypoint_value": 0.0, "waypoint_value_prev": 0.0, "waypoint_proximal": 0.0}
 
 
@@ -171,6 +184,11 @@ def build(algo: str, batch: int, buffer_size: int, warmup: int, device: str) -> 
         rewarder = build_rewarder(TrainConfig(), demo)
         vec = DummyVecEnv([lambda: Monitor(WaypointRewardWrapper(env, rewarder))])
         model = WayExSAC("MlpPolicy", vec, fast_update=algo == "wayex-fast", **kwargs)
+    elif algo == SBX_ALGO:
+        from sbx import SAC as SbxSAC
+
+        vec = DummyVecEnv([lambda: Monitor(env)])
+        model = SbxSAC("MlpPolicy", vec, **kwargs)  # its defaults: [256, 256], one update per step, like SB3's
     else:
         vec = DummyVecEnv([lambda: Monitor(env)])
         model = SAC("MlpPolicy", vec, **kwargs)
@@ -178,15 +196,15 @@ def build(algo: str, batch: int, buffer_size: int, warmup: int, device: str) -> 
     return model, env, rewarder
 
 
-def measure(batch: int, steps: int, warmup: int, rounds: int, device: str) -> list[dict]:
-    """Env steps/s of every algorithm of ALGOS, in ``rounds`` interleaved rounds of ``steps // rounds`` steps.
+def measure(batch: int, steps: int, warmup: int, rounds: int, device: str, algos: tuple[str, ...] = ALGOS) -> list[dict]:
+    """Env steps/s of every algorithm of ``algos``, in ``rounds`` interleaved rounds of ``steps // rounds`` steps.
 
     Each round runs the algorithms in turn, so that load from elsewhere hits all of them alike;
     the rate reported is the median over the rounds, with the best next to it.
     """
     chunk = max(1, steps // rounds)
-    built = {algo: build(algo, batch, warmup + chunk * rounds, warmup, device) for algo in ALGOS}
-    rates: dict[str, list[float]] = {algo: [] for algo in ALGOS}
+    built = {algo: build(algo, batch, warmup + chunk * rounds, warmup, device) for algo in algos}
+    rates: dict[str, list[float]] = {algo: [] for algo in algos}
     for _ in range(rounds):
         for algo, (model, _, _) in built.items():
             start = time.perf_counter()
@@ -195,6 +213,8 @@ def measure(batch: int, steps: int, warmup: int, rounds: int, device: str) -> li
     runs = []
     for algo, (model, env, rewarder) in built.items():
         breakdown = profile_step(model, env, rewarder, batch) if rewarder is not None else None
+        if algo == SBX_ALGO:  # the first learn() call compiles: the first round is not a rate
+            rates[algo] = rates[algo][1:] or rates[algo]
         runs.append({"algo": algo, "batch_size": batch, "steps": chunk * rounds, "rounds": rounds,
                      "steps_per_s": float(np.median(rates[algo])), "steps_per_s_best": max(rates[algo]),
                      "steps_per_s_rounds": rates[algo], "breakdown_ms": breakdown})
@@ -238,6 +258,7 @@ def main() -> None:
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[256, 2048])
     parser.add_argument("--threads", type=int, default=None, help="torch threads (default: all cores)")
     parser.add_argument("--device", default="cpu")
+    parser.add_argument("--sbx", action="store_true", help="also measure sbx's SAC (JAX; XLA uses every core, whatever --threads says)")
     parser.add_argument("--out", type=Path, default=Path("docs/results"))
     args = parser.parse_args()
     if args.threads:
@@ -251,7 +272,7 @@ def main() -> None:
         shape = limits(batch, gflops, args.device)
         print(f"batch {batch:5d}: limit {limit:6.1f} updates/s at the {gflops:.0f} GFLOP/s peak ({update:.2f} GFLOP/update), "
               f"{shape['limit_shapes_updates_per_s']:6.1f} at the update's own matmul shapes", flush=True)
-        for run in measure(batch, args.steps, args.warmup, args.rounds, args.device):
+        for run in measure(batch, args.steps, args.warmup, args.rounds, args.device, algorithms(args.sbx)):
             run.update(update_gflop=update, limit_updates_per_s=limit, fraction_of_limit=run["steps_per_s"] / limit,
                        fraction_of_shape_limit=run["steps_per_s"] / shape["limit_shapes_updates_per_s"], **shape)
             results["runs"].append(run)

@@ -256,7 +256,7 @@ def build_parser() -> argparse.ArgumentParser:
     exported.add_argument("--description", default=None, help="description in the dataset's metadata")
     exported.set_defaults(func=_cmd_demo_export)
 
-    train = sub.add_parser("train", help="train a policy (WayEx by default)", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    train = sub.add_parser("train", help="train a policy (WayEx by default)")
     train.add_argument("task", nargs="?", default=None, help="task id (see `wayex tasks`); optional with --resume")
     train.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
                        help="continue an interrupted run from its last checkpoint, with the settings of its config.yaml")

@@ -95,6 +95,19 @@ def test_step_multiplier_widens_thresholds_where_the_demo_moves_fast():
     np.testing.assert_allclose(rewarder.thresholds[:, 0], [0.02, 0.18, 0.18, 0.02])
 
 
+def test_next_steps_keep_the_waypoint_the_demo_jumps_into_tight():
+    demo = np.array([[0.0], [0.01], [0.1], [0.11]])  # a jump of 0.09 into waypoint 2
+    rewarder = make(demo, initial_threshold=0.02, threshold_step_multiplier=2.0, threshold_steps="next")
+    np.testing.assert_allclose(rewarder.thresholds[:, 0], [0.02, 0.18, 0.02, 0.02])  # the goal has no next move
+    assert not rewarder.compute(np.array([0.07])).proximal  # nearest is waypoint 2, 3 cm short of it
+    assert make(demo, threshold_step_multiplier=2.0).compute(np.array([0.07])).proximal  # "both" accepts it
+
+
+def test_threshold_steps_must_be_a_known_rule():
+    with pytest.raises(ValueError, match="threshold_steps must be 'both' or 'next'"):
+        WaypointRewardConfig(threshold_steps="prev")
+
+
 def test_state_dict_round_trip_and_reset(point_demo_states):
     rewarder = make(point_demo_states)
     for _ in range(25):

@@ -34,6 +34,15 @@ class WaypointRewardConfig:
     then get regions that overlap their neighbours' instead of leaving gaps between them.
     0 gives the paper's uniform initial thresholds."""
 
+    threshold_steps: str = "both"
+    """Not in the paper. Which of the demo's moves set ``step_k(t)`` above: ``both`` (the larger of
+    the moves into and out of waypoint t) or ``next`` (the move out of it, towards t + 1, only).
+    With ``both`` a waypoint the demo jumps into gets a box as wide as the jump: on
+    pick-and-place the grasp waypoint's finger threshold is 0.076 for a jump of 0.038, and its
+    box accepts an empty, closed gripper 4 cm above the block. With ``next`` each box stretches
+    towards the waypoint after it, and the one the demo jumps into is as tight as the demo is
+    slow there (docs/design.md)."""
+
     threshold_growth: float = 0.001
     """eps of §III-C: added to every entry of d_t when waypoint t is missed
     ``misses_before_growth`` times in a row."""
@@ -76,6 +85,8 @@ class WaypointRewardConfig:
             raise ValueError(f"gamma must be in (0, 1), got {self.gamma}")
         if self.max_episode_steps < 1:
             raise ValueError(f"max_episode_steps (l_max) must be >= 1, got {self.max_episode_steps}")
+        if self.threshold_steps not in ("both", "next"):
+            raise ValueError(f"threshold_steps must be 'both' or 'next', got {self.threshold_steps!r}")
         for name in ("initial_threshold", "threshold_growth", "threshold_step_multiplier", "near_value_slope",
                      "inside_value_slope"):
             value = getattr(self, name)

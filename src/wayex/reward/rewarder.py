@@ -105,9 +105,11 @@ class WaypointRewarder:
         thresholds = np.full(self.waypoints.shape, cfg.initial_threshold)
         if cfg.threshold_step_multiplier > 0.0:
             steps = np.abs(np.diff(self.waypoints, axis=0))
-            into = np.vstack([steps[:1], steps])
-            out_of = np.vstack([steps, steps[-1:]])
-            thresholds = np.maximum(thresholds, cfg.threshold_step_multiplier * np.maximum(into, out_of))
+            out_of = np.vstack([steps, np.zeros_like(steps[-1:])])  # the goal has no move out of it
+            if cfg.threshold_steps == "both":
+                into = np.vstack([steps[:1], steps])
+                out_of = np.maximum(into, np.vstack([steps, steps[-1:]]))
+            thresholds = np.maximum(thresholds, cfg.threshold_step_multiplier * out_of)
         return thresholds
 
     def reset(self) -> None:

@@ -69,6 +69,8 @@ class TrainConfig:
     """Initial proximity threshold of every waypoint feature (Eq. 2), scaled units."""
     threshold_step_multiplier: float = 2.0
     """Initial thresholds at least this times the demo's own step on each feature (0: uniform, as the paper)."""
+    threshold_steps: Literal["both", "next"] = "both"
+    """Which demo moves widen a waypoint's thresholds: both (into and out of it) or next (out of it, towards the next waypoint: a waypoint the demo jumps into, such as a grasp, stays tight); docs/design.md."""
     threshold_growth: float = 0.001
     """eps: threshold growth of a waypoint missed misses_before_growth times in a row (§III-C)."""
     misses_before_growth: int = 10

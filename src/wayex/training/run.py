@@ -101,6 +101,7 @@ def build_rewarder(config: TrainConfig, demo: Demonstration) -> WaypointRewarder
         max_episode_steps=spec.episode_length,
         initial_threshold=config.initial_threshold,
         threshold_step_multiplier=config.threshold_step_multiplier,
+        threshold_steps=config.threshold_steps,
         threshold_growth=config.threshold_growth,
         misses_before_growth=config.misses_before_growth,
         growth_window=config.growth_window,
