@@ -147,18 +147,28 @@ def limits(batch: int, peak_gflops: float, device: str, hidden: tuple[int, ...] 
 
 ALGOS = ("sb3-sac", "wayex", "wayex-fast")
 SBX_ALGO = "sbx-sac"  # measured too where sbx (``pip install sbx-rl``, the JAX port of SB3) imports
+COMPILED_ALGO = "wayex-fast-compiled"  # the fast update with torch.compile'd actor and critic forwards
 
 
-def algorithms(include_sbx: bool) -> tuple[str, ...]:
-    """The algorithms to measure: :data:`ALGOS`, and sbx's SAC where asked for and installed."""
+def algorithms(include_sbx: bool, include_compiled: bool = False) -> tuple[str, ...]:
+    """The algorithms to measure: :data:`ALGOS`, the compiled variant if asked for, and sbx's SAC
+    where asked for and installed."""
+    algos = (*ALGOS, COMPILED_ALGO) if include_compiled else ALGOS
     if not include_sbx:
-        return ALGOS
+        return algos
     try:
         import sbx  # noqa: F401
     except ImportError:
         print("sbx is not installed (pip install sbx-rl): measuring the torch algorithms only", flush=True)
-        return ALGOS
-    return (*ALGOS, SBX_ALGO)
+        return algos
+    return (*algos, SBX_ALGO)
+
+
+def compile_forwards(model) -> None:
+    """torch.compile (inductor) each network's forward in place: the parameters and the state dict
+    stay the module's own, so the model still saves as SB3's; AOTAutograd compiles the backward too."""
+    for module in (model.actor, model.critic, model.critic_target):
+        module.forward = th.compile(module.forward, dynamic=False)
 BUFFER_INFO = {"waypoint_value": 0.0, "waypoint_value_prev": 0.0, "waypoint_proximal": 0.0}
 
 
@@ -183,7 +193,9 @@ def build(algo: str, batch: int, buffer_size: int, warmup: int, device: str) -> 
     if algo.startswith("wayex"):
         rewarder = build_rewarder(TrainConfig(), demo)
         vec = DummyVecEnv([lambda: Monitor(WaypointRewardWrapper(env, rewarder))])
-        model = WayExSAC("MlpPolicy", vec, fast_update=algo == "wayex-fast", **kwargs)
+        model = WayExSAC("MlpPolicy", vec, fast_update=algo in ("wayex-fast", COMPILED_ALGO), **kwargs)
+        if algo == COMPILED_ALGO:
+            compile_forwards(model)
     elif algo == SBX_ALGO:
         from sbx import SAC as SbxSAC
 
@@ -213,7 +225,7 @@ def measure(batch: int, steps: int, warmup: int, rounds: int, device: str, algos
     runs = []
     for algo, (model, env, rewarder) in built.items():
         breakdown = profile_step(model, env, rewarder, batch) if rewarder is not None else None
-        if algo == SBX_ALGO:  # the first learn() call compiles: the first round is not a rate
+        if algo in (SBX_ALGO, COMPILED_ALGO):  # the first learn() call compiles: the first round is not a rate
             rates[algo] = rates[algo][1:] or rates[algo]
         runs.append({"algo": algo, "batch_size": batch, "steps": chunk * rounds, "rounds": rounds,
                      "steps_per_s": float(np.median(rates[algo])), "steps_per_s_best": max(rates[algo]),
@@ -258,6 +270,7 @@ def main() -> None:
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[256, 2048])
     parser.add_argument("--threads", type=int, default=None, help="torch threads (default: all cores)")
     parser.add_argument("--device", default="cpu")
+    parser.add_argument("--compile", action="store_true", help="also measure the fast update with torch.compile'd networks")
     parser.add_argument("--sbx", action="store_true", help="also measure sbx's SAC (JAX; XLA uses every core, whatever --threads says)")
     parser.add_argument("--out", type=Path, default=Path("docs/results"))
     args = parser.parse_args()
@@ -272,7 +285,7 @@ def main() -> None:
         shape = limits(batch, gflops, args.device)
         print(f"batch {batch:5d}: limit {limit:6.1f} updates/s at the {gflops:.0f} GFLOP/s peak ({update:.2f} GFLOP/update), "
               f"{shape['limit_shapes_updates_per_s']:6.1f} at the update's own matmul shapes", flush=True)
-        for run in measure(batch, args.steps, args.warmup, args.rounds, args.device, algorithms(args.sbx)):
+        for run in measure(batch, args.steps, args.warmup, args.rounds, args.device, algorithms(args.sbx, args.compile)):
             run.update(update_gflop=update, limit_updates_per_s=limit, fraction_of_limit=run["steps_per_s"] / limit,
                        fraction_of_shape_limit=run["steps_per_s"] / shape["limit_shapes_updates_per_s"], **shape)
             results["runs"].append(run)

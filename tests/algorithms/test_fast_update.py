@@ -58,9 +58,9 @@ def fill_buffer(model, rng: np.random.Generator) -> None:
     rb.full = True
 
 
-def build(cls, options: dict, point_env, **kwargs):
+def build(cls, options: dict, point_env, device: str = "cpu", **kwargs):
     model = cls("MlpPolicy", point_env, batch_size=BATCH, buffer_size=200, learning_starts=0, seed=0,
-                device="cpu", policy_kwargs=dict(NET, **kwargs.pop("policy_kwargs", {})), **options, **kwargs)
+                device=device, policy_kwargs=dict(NET, **kwargs.pop("policy_kwargs", {})), **options, **kwargs)
     fill_buffer(model, np.random.default_rng(0))
     model.set_logger(configure(None, []))
     return model
@@ -125,6 +125,22 @@ def test_the_fast_update_computes_the_reference_update(point_env, name, fused):
         assert {k: pytest.approx(v, rel=RTOL, abs=ATOL) for k, v in a.items()} == b
     # the updates did move the networks (a test of identity would pass on a loop that did nothing)
     assert not all(th.equal(a, b) for a, b in zip(parameters(fast), parameters(build(cls, options, point_env))))
+
+
+@pytest.mark.skipif(not th.cuda.is_available(), reason="needs a CUDA device (the CPU path is tested above)")
+@pytest.mark.parametrize("name", ["sac", "wayex-bound", "mcac"])
+def test_the_fast_update_computes_the_reference_update_on_cuda(point_env, name):
+    cls, options = VARIANTS[name]
+    reference = build(cls, options, point_env, device="cuda")
+    fast = build(cls, options, point_env, device="cuda", fast_update=True)
+    assert fast.device.type == "cuda" and fast.critic.optimizer.param_groups[0]["fused"]
+    np.random.seed(0)
+    batch = reference._sample_replay(BATCH)
+    ours, theirs = run_updates(fast, batch), run_updates(reference, batch)
+    for a, b in zip(ours["targets"], theirs["targets"]):
+        th.testing.assert_close(a, b, atol=1e-5, rtol=1e-4)  # cuBLAS may pick other kernels per call
+    for a, b in zip(parameters(fast), parameters(reference)):
+        th.testing.assert_close(a, b, atol=1e-5, rtol=1e-4)
 
 
 def test_a_fixed_entropy_coefficient_takes_the_same_path(point_env):
