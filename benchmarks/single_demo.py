@@ -26,6 +26,12 @@ VARIANTS = {
     "wayex-bound": ["--method", "wayex", "--target", "bound"],
     "wayex-paper": ["--method", "wayex", "--target", "paper"],
     "wayex-reward": ["--method", "wayex", "--target", "reward"],
+    # the critic sees the waypoint score; boxes widen towards the next waypoint only, from a 2 cm floor
+    "wayex-observe-next": ["--method", "wayex", "--target", "bound", "--observe-waypoints", "--threshold-steps", "next",
+                           "--initial-threshold", "0.02"],
+    # as above, and a state just outside its nearest box scores r(t) - 5 per box-width instead of the far value
+    "wayex-observe-slope": ["--method", "wayex", "--target", "bound", "--observe-waypoints", "--threshold-steps", "next",
+                            "--initial-threshold", "0.02", "--near-value-slope", "5"],
     "sac-sparse": ["--method", "sac-sparse"],
     "sac-dense": ["--method", "sac-dense"],
     "her": ["--method", "her"],

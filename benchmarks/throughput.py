@@ -234,11 +234,18 @@ def measure(batch: int, steps: int, warmup: int, rounds: int, device: str, algos
 
 
 def profile_step(model, env, rewarder, batch: int, n: int = 100) -> dict:
-    """Mean ms per training step in each part: the update (sample included), its buffer sample alone, action, env, reward, buffer add."""
+    """Mean ms per training step in each part: the update (sample included), its buffer sample
+    alone, action, env, waypoint reward, knowledge expansion (Eq. 4's bookkeeping at each episode
+    end, and the new sigma handed to the env), buffer add."""
+    from wayex.curriculum import ExpansionConfig, SigmaSchedule
+
+    # a window of one episode and no success needed: every episode end moves sigma, the costliest case
+    schedule = SigmaSchedule(ExpansionConfig(window_episodes=1, min_success_rate=0.0))
     obs, info = env.reset(seed=0)
-    timings = dict.fromkeys(("update", "buffer_sample", "action_selection", "env_step", "waypoint_reward", "buffer_add"), 0.0)
+    parts = ("update", "buffer_sample", "action_selection", "env_step", "waypoint_reward", "curriculum", "buffer_add")
+    timings = dict.fromkeys(parts, 0.0)
     buffer = model.replay_buffer
-    for _ in range(n):
+    for step in range(n):
         t0 = time.perf_counter()
         action, _ = model.predict(obs, deterministic=False)
         t1 = time.perf_counter()
@@ -246,6 +253,10 @@ def profile_step(model, env, rewarder, batch: int, n: int = 100) -> dict:
         t2 = time.perf_counter()
         rewarder.compute(info["features"])
         t3 = time.perf_counter()
+        # every 10th step counts as an episode end (an over-count: episodes are 50-150 steps long)
+        if (terminated or truncated or step % 10 == 9) and schedule.record(bool(info.get("is_success", False))):
+            env.set_sigma(0.0)  # the call a sigma change makes; 0 keeps the demo's start/goal for the profile
+        t3b = time.perf_counter()
         # the values themselves do not matter here, only what storing a transition costs
         buffer.add(obs[None], next_obs[None], action[None], np.array([reward]), np.array([terminated]), [BUFFER_INFO])
         t4 = time.perf_counter()
@@ -253,8 +264,8 @@ def profile_step(model, env, rewarder, batch: int, n: int = 100) -> dict:
         t5 = time.perf_counter()
         model.train(gradient_steps=1, batch_size=batch)
         t6 = time.perf_counter()
-        for key, took in zip(("action_selection", "env_step", "waypoint_reward", "buffer_add", "buffer_sample", "update"),
-                             (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5)):
+        for key, took in zip(("action_selection", "env_step", "waypoint_reward", "curriculum", "buffer_add", "buffer_sample", "update"),
+                             (t1 - t0, t2 - t1, t3 - t2, t3b - t3, t4 - t3b, t5 - t4, t6 - t5)):
             timings[key] += took
         obs = next_obs
         if terminated or truncated:
@@ -294,7 +305,7 @@ def main() -> None:
                   f"= {100 * run['fraction_of_limit']:5.1f} % of the peak limit, {100 * run['fraction_of_shape_limit']:5.1f} % "
                   f"of the shape limit, x{run['steps_per_s'] / sb3['steps_per_s']:.2f} SB3 SAC", flush=True)
             if run["breakdown_ms"]:
-                print("    ms per step: " + ", ".join(f"{k} {v:.2f}" for k, v in run["breakdown_ms"].items()))
+                print("    ms per step: " + ", ".join(f"{k} {v:.3f}" for k, v in run["breakdown_ms"].items()))
     from wayex.io import write_text_atomic
 
     args.out.mkdir(parents=True, exist_ok=True)
