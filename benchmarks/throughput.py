@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 import time
@@ -282,11 +283,13 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=None, help="torch threads (default: all cores)")
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--compile", action="store_true", help="also measure the fast update with torch.compile'd networks")
-    parser.add_argument("--sbx", action="store_true", help="also measure sbx's SAC (JAX; XLA uses every core, whatever --threads says)")
+    parser.add_argument("--sbx", action="store_true", help="also measure sbx's SAC (JAX; with --threads 1 XLA runs on one thread too)")
     parser.add_argument("--out", type=Path, default=Path("docs/results"))
     args = parser.parse_args()
     if args.threads:
         th.set_num_threads(args.threads)
+        if args.threads == 1:  # XLA reads this when jax is first imported: sbx on one thread too
+            os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
     gflops = matmul_gflops(device=args.device)
     results = {"machine": platform.processor() or platform.machine(), "torch_threads": th.get_num_threads(),
                "device": args.device, "matmul_gflops": gflops, "command": " ".join(sys.argv), "runs": []}

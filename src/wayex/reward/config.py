@@ -11,7 +11,10 @@ class WaypointRewardConfig:
     """How states reached online are scored against the demonstration's waypoints.
 
     Every field cites the part of the paper it comes from; fields the paper leaves open say so and
-    give the reason for the default (docs/design.md has the measurements).
+    give the reason for the default (docs/design.md has the measurements). The defaults here keep
+    Eq. 2-3 as close to the paper as the rewarder allows; ``wayex train``
+    (:class:`~wayex.training.TrainConfig`) starts from the combination that learned door-open
+    instead: ``initial_threshold=0.02``, ``threshold_steps="next"``, ``near_value_slope=5``.
     """
 
     gamma: float = 0.99
@@ -24,8 +27,10 @@ class WaypointRewardConfig:
 
     initial_threshold: float = 0.05
     """Initial value of every entry of the threshold vectors d_t (Eq. 2), in scaled feature units.
-    The paper gives no number. 5 cm on position features: at the prototype's 2 cm most states
-    are near no waypoint and the agent learns slowly (docs/design.md)."""
+    The paper gives no number. 5 cm here: with the paper's far-value cliff (``near_value_slope=0``)
+    most states are near no waypoint at the prototype's 2 cm and the agent learns slowly; with the
+    graded near value, 2 cm (``wayex train``'s default) keeps the boxes from accepting what the
+    demo never did (docs/design.md)."""
 
     threshold_step_multiplier: float = 2.0
     """Not in the paper. If > 0, waypoint t's threshold on feature k starts at

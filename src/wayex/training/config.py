@@ -9,6 +9,10 @@ Method = Literal["wayex", "sac-sparse", "sac-dense", "her", "sac-rb", "sac-mcac"
 Algo = Literal["sac", "td3", "ddpg", "tqc"]
 
 
+SETTINGS_BEFORE_THEY_EXISTED: dict[str, Any] = {"observe_waypoints": False, "threshold_steps": "both"}
+"""What a run did where its config.yaml predates an option (0.1.0's behaviour)."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class TrainConfig:
     """One run: a task, a method, a seed and every hyper-parameter, saved as ``config.yaml``."""
@@ -65,11 +69,11 @@ class TrainConfig:
     """Let transitions into states near no waypoint bootstrap from the critic (the paper's max); none: on for bound and paper, off for reward, where it makes the critic drift (docs/design.md)."""
     waypoint_warmup_steps: int = 1000
     """Updates on the waypoint floor alone before the critic's bootstrap enters the target (Alg. 1: 1000)."""
-    initial_threshold: float = 0.05
+    initial_threshold: float = 0.02
     """Initial proximity threshold of every waypoint feature (Eq. 2), scaled units."""
     threshold_step_multiplier: float = 2.0
     """Initial thresholds at least this times the demo's own step on each feature (0: uniform, as the paper)."""
-    threshold_steps: Literal["both", "next"] = "both"
+    threshold_steps: Literal["both", "next"] = "next"
     """Which demo moves widen a waypoint's thresholds: both (into and out of it) or next (out of it, towards the next waypoint: a waypoint the demo jumps into, such as a grasp, stays tight); docs/design.md."""
     threshold_growth: float = 0.001
     """eps: threshold growth of a waypoint missed misses_before_growth times in a row (§III-C)."""
@@ -79,12 +83,12 @@ class TrainConfig:
     """A miss grows thresholds only if the episode's last proximal waypoint is at most this many before the missed one (None: every miss, the paper's rule)."""
     max_threshold_growth: float | None = 1.0
     """Cap on threshold growth, as a multiple of the initial thresholds: 1 (default) turns growth off, none is the paper's unbounded rule (docs/design.md)."""
-    near_value_slope: float = 0.0
+    near_value_slope: float = 5.0
     """Score a state just outside its nearest waypoint's box r(t) - slope * (box-widths outside) instead of the far value (0: Eq. 3 as written)."""
     inside_value_slope: float = 0.0
     """Score a state inside its nearest waypoint's box r(t) - slope * (RMS offset from the waypoint in box half-widths), so the value points at the demo's state (0: Eq. 3, flat inside)."""
-    observe_waypoints: bool = False
-    """Append the waypoint score of each state (value, proximal flag, progress along the demo) to what the policy and critics observe, so the critic need not smooth over the box edges (not in the paper; docs/design.md)."""
+    observe_waypoints: bool | None = None
+    """Append the waypoint score of each state (value, proximal flag, progress along the demo) to what the policy and critics observe, so the critic need not smooth over the box edges (not in the paper; docs/design.md); none: on for wayex, off for the baselines, which have no waypoints."""
     feature_scale: tuple[float, ...] | None = None
     """Per-feature weights before the waypoint distances and thresholds, one per task feature (none: the task's own, `wayex tasks`); the paper leaves them open."""
     expansion: bool = True
@@ -145,6 +149,8 @@ class TrainConfig:
             raise ValueError(f"--checkpoint-freq must be >= 0 (0: only on Ctrl-C) or none, got {self.checkpoint_freq}")
         if self.far_bootstrap is None:
             object.__setattr__(self, "far_bootstrap", self.target != "reward")
+        if self.observe_waypoints is None:
+            object.__setattr__(self, "observe_waypoints", method.uses_waypoints)
         if self.learning_starts is None:
             object.__setattr__(self, "learning_starts", 0 if method.pretraining else 1000)
         if self.learning_starts < 0 or self.waypoint_warmup_steps < 0 or self.demo_index < 0:
@@ -189,4 +195,5 @@ class TrainConfig:
         unknown = set(data) - known
         if unknown:
             raise ValueError(f"unknown config keys: {', '.join(sorted(unknown))}")
-        return cls(**data)
+        # a config.yaml written before an option existed ran without it, not with today's default
+        return cls(**{**SETTINGS_BEFORE_THEY_EXISTED, **data})

@@ -487,8 +487,10 @@ def load_run(run_dir: str | Path) -> tuple[TrainConfig, Any, Demonstration]:
         if (folder / REWARDER_FILE).is_file():
             with np.load(folder / REWARDER_FILE) as state:
                 rewarder.load_state_dict(dict(state))
-        # the policy keeps this env for its features (a pure function of the observation)
-        model = eval_policy(model, method, get_task(config.task).spec, config, rewarder, get_task(config.task).make_env(seed=config.seed))
+        # every task's features are a pure function of the observation: the env can go at once
+        env = get_task(config.task).make_env(seed=config.seed)
+        model = eval_policy(model, method, get_task(config.task).spec, config, rewarder, env)
+        env.close()
     return config, model, demo
 
 
