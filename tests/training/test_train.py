@@ -40,8 +40,8 @@ def test_model_loads_with_the_class_and_the_run_loads_back(wayex_run):
     assert model.target_mode == "bound" and model.num_timesteps == 300
     config, loaded, demo = load_run(wayex_run.run_dir)
     assert config.steps == 300 and demo.task_id == "door-open"
-    obs = np.zeros(39, dtype=np.float32)
-    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+    obs = np.zeros(39, dtype=np.float32)  # the task env's own observation; the model also sees the waypoint score
+    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], model.predict(loaded.augment(obs), deterministic=True)[0])
 
 
 def test_rewarder_state_is_saved_and_restorable(wayex_run):
