@@ -149,6 +149,8 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
     for task_id in task_ids():
         spec = get_task(task_id).spec
         show(task_id, spec.description, spec.family, spec.episode_length, list(spec.feature_names), spec.extra)
+        if spec.target_entropy is not None:
+            print(f"  trains SAC with target entropy {spec.target_entropy:g} (--target-entropy overrides it)")
     if args.all:
         from wayex.tasks.metaworld import generic_description, generic_task_ids
 

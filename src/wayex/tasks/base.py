@@ -57,6 +57,9 @@ class TaskSpec:
     placement_names: tuple[str, ...]
     """One name per entry of the start/goal placement vector."""
     description: str = ""
+    target_entropy: float | None = None
+    """The entropy SAC's tuned coefficient aims at on this task unless ``--target-entropy`` says
+    otherwise (every SAC-based method alike); None: SB3's ``-dim(action)``."""
     goal_layout: GoalLayout | None = None
     """How to view the task as goal-conditioned (HER); None where it has no such view."""
     extra: dict[str, Any] = field(default_factory=dict)

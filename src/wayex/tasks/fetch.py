@@ -78,6 +78,11 @@ def pick_and_place_spec() -> TaskSpec:
         # that the block moves with the gripper.
         feature_scale=(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
         placement_names=("object_x", "object_y", "goal_x", "goal_y", "goal_z"),
+        # at SB3's -4 the gripper's action noise shrinks to a few hundredths while the agent
+        # approaches with the hand open, and it never closes on the block once there (parked at
+        # the waypoint before the grasp for 40k steps); at 0 it grasps, and WayEx learns the task
+        # (docs/results.md)
+        target_entropy=0.0,
         description="gymnasium-robotics FetchPickAndPlace-v4: pick a block up and place it at a goal (on the table or in the air)",
         goal_layout=GoalLayout(
             observation=slice(0, FETCH_OBS_SIZE), achieved_goal=OBJECT, desired_goal=GOAL, goal_reached=fetch_goal_reached

@@ -9,6 +9,18 @@ Method = Literal["wayex", "sac-sparse", "sac-dense", "her", "sac-rb", "sac-mcac"
 Algo = Literal["sac", "td3", "ddpg", "tqc"]
 
 
+def _task_target_entropy(task: str) -> float | None:
+    """The task's own entropy target (None for SB3's, or where the task is unknown: that error comes
+    with a list of the tasks where the task is looked up)."""
+    from wayex.errors import TaskError
+    from wayex.tasks import get_task
+
+    try:
+        return get_task(task).spec.target_entropy
+    except TaskError:
+        return None
+
+
 SETTINGS_BEFORE_THEY_EXISTED: dict[str, Any] = {"observe_waypoints": False, "threshold_steps": "both"}
 """What a run did where its config.yaml predates an option (0.1.0's behaviour)."""
 
@@ -58,7 +70,7 @@ class TrainConfig:
     action_noise: float = 0.1
     """Std of the Gaussian exploration noise of TD3 and DDPG (deterministic policies), in units of the half action range."""
     target_entropy: float | None = None
-    """Entropy the tuned coefficient aims at (SAC, TQC; none: SB3's -dim(action)); higher keeps exploring longer."""
+    """Entropy the tuned coefficient aims at (SAC, TQC; none: the task's own, `wayex tasks`, else SB3's -dim(action)); higher keeps exploring longer."""
     pretrain_steps: int = 25_000
     """Offline gradient steps on the demos before going online (AWAC; the paper: 25,000)."""
     awac_lambda: float = 1.0
@@ -151,6 +163,8 @@ class TrainConfig:
             object.__setattr__(self, "far_bootstrap", self.target != "reward")
         if self.observe_waypoints is None:
             object.__setattr__(self, "observe_waypoints", method.uses_waypoints)
+        if self.target_entropy is None and self.algo in ("sac", "tqc") and not method.pretraining:
+            object.__setattr__(self, "target_entropy", _task_target_entropy(self.task))
         if self.learning_starts is None:
             object.__setattr__(self, "learning_starts", 0 if method.pretraining else 1000)
         if self.learning_starts < 0 or self.waypoint_warmup_steps < 0 or self.demo_index < 0:
