@@ -10,8 +10,8 @@ Algo = Literal["sac", "td3", "ddpg", "tqc"]
 
 
 def _task_target_entropy(task: str) -> float | None:
-    """The task's own entropy target (None for SB3's, or where the task is unknown: that error comes
-    with a list of the tasks where the task is looked up)."""
+    """The task's own entropy target; None for SB3's, and for an unknown task id (the run reports
+    that, with the list of tasks, where it looks the task up)."""
     from wayex.errors import TaskError
     from wayex.tasks import get_task
 
