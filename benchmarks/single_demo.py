@@ -26,9 +26,10 @@ VARIANTS = {
     "wayex-bound": ["--method", "wayex", "--target", "bound"],
     "wayex-paper": ["--method", "wayex", "--target", "paper"],
     "wayex-reward": ["--method", "wayex", "--target", "reward"],
-    # the critic sees the waypoint score; boxes widen towards the next waypoint only, from a 2 cm floor
+    # the critic sees the waypoint score; boxes widen towards the next waypoint only, from a 2 cm floor;
+    # Eq. 3's far value (the ablation of the slope below, which is the default now)
     "wayex-observe-next": ["--method", "wayex", "--target", "bound", "--observe-waypoints", "--threshold-steps", "next",
-                           "--initial-threshold", "0.02"],
+                           "--initial-threshold", "0.02", "--near-value-slope", "0"],
     # as above, and a state just outside its nearest box scores r(t) - 5 per box-width instead of the far value
     "wayex-observe-slope": ["--method", "wayex", "--target", "bound", "--observe-waypoints", "--threshold-steps", "next",
                             "--initial-threshold", "0.02", "--near-value-slope", "5"],

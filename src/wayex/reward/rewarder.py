@@ -105,11 +105,11 @@ class WaypointRewarder:
         thresholds = np.full(self.waypoints.shape, cfg.initial_threshold)
         if cfg.threshold_step_multiplier > 0.0:
             steps = np.abs(np.diff(self.waypoints, axis=0))
-            out_of = np.vstack([steps, np.zeros_like(steps[-1:])])  # the goal has no move out of it
-            if cfg.threshold_steps == "both":
-                into = np.vstack([steps[:1], steps])
-                out_of = np.maximum(into, np.vstack([steps, steps[-1:]]))
-            thresholds = np.maximum(thresholds, cfg.threshold_step_multiplier * out_of)
+            if cfg.threshold_steps == "next":
+                step = np.vstack([steps, np.zeros_like(steps[-1:])])  # the goal has no move out of it
+            else:  # both: the larger of the moves into and out of each waypoint
+                step = np.maximum(np.vstack([steps[:1], steps]), np.vstack([steps, steps[-1:]]))
+            thresholds = np.maximum(thresholds, cfg.threshold_step_multiplier * step)
         return thresholds
 
     def reset(self) -> None:

@@ -132,6 +132,12 @@ def eval_policy(model: Any, method: Any, spec: Any, config: TrainConfig, rewarde
     return None
 
 
+def _restore_rewarder(rewarder: WaypointRewarder, path: Path) -> None:
+    """Put back the thresholds and counters :func:`_save_state` (or a checkpoint) wrote to ``path``."""
+    with np.load(path) as state:
+        rewarder.load_state_dict(dict(state))
+
+
 def _save_state(run_dir: Path, rewarder: WaypointRewarder | None, schedule: SigmaSchedule | None) -> None:
     if rewarder is not None:
         write_bytes_atomic(run_dir / REWARDER_FILE, lambda handle: np.savez(handle, **rewarder.state_dict()))
@@ -436,8 +442,7 @@ def _load_checkpoint(
     if rewarder is not None:
         if not checkpoint.has(ckpt.REWARDER_FILE):
             raise RunFolderError(f"{str(checkpoint.path)!r} has no rewarder state: it was not written by a WayEx run")
-        with np.load(checkpoint.path / ckpt.REWARDER_FILE) as data:
-            rewarder.load_state_dict(dict(data))
+        _restore_rewarder(rewarder, checkpoint.path / ckpt.REWARDER_FILE)
     if schedule is not None and checkpoint.has(ckpt.CURRICULUM_FILE):
         schedule.load_state_dict(json.loads((checkpoint.path / ckpt.CURRICULUM_FILE).read_text()))
     return model
@@ -485,11 +490,11 @@ def load_run(run_dir: str | Path) -> tuple[TrainConfig, Any, Demonstration]:
     if config.observe_waypoints:
         rewarder = build_rewarder(config, demo)
         if (folder / REWARDER_FILE).is_file():
-            with np.load(folder / REWARDER_FILE) as state:
-                rewarder.load_state_dict(dict(state))
+            _restore_rewarder(rewarder, folder / REWARDER_FILE)
         # every task's features are a pure function of the observation: the env can go at once
-        env = get_task(config.task).make_env(seed=config.seed)
-        model = eval_policy(model, method, get_task(config.task).spec, config, rewarder, env)
+        entry = get_task(config.task)
+        env = entry.make_env(seed=config.seed)
+        model = eval_policy(model, method, entry.spec, config, rewarder, env)
         env.close()
     return config, model, demo
 

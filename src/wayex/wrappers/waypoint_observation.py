@@ -37,9 +37,9 @@ def waypoint_observation(rewarder: WaypointRewarder, *, value: float, proximal: 
     :param proximal: whether the state is within its nearest waypoint's box.
     :param index: the nearest waypoint's index t.
     """
-    scale = abs(rewarder.far_value) if rewarder.far_value != 0 else 1.0
-    progress = index / max(rewarder.num_waypoints - 1, 1)
-    return np.array([np.clip(value / scale, -1.0, 0.0), float(proximal), progress], dtype=np.float32)
+    # far_value < 0 (l_max >= 1) and a rewarder has at least 2 waypoints: neither divisor is 0
+    progress = index / (rewarder.num_waypoints - 1)
+    return np.array([np.clip(value / abs(rewarder.far_value), -1.0, 0.0), float(proximal), progress], dtype=np.float32)
 
 
 def _augmented_space(space: gym.Space) -> gym.spaces.Box:
