@@ -34,3 +34,20 @@ def test_bad_values_are_refused():
         build_parser().parse_args(["train", "door-open", "--target", "literal"])
     with pytest.raises(ValueError, match="--steps"):
         TrainConfig(steps=0)
+
+
+@pytest.mark.parametrize(("option", "value"), [("inside_progress", 1.5), ("near_value_slope", -1.0), ("growth_window", 0)])
+def test_a_bad_waypoint_setting_is_refused_by_its_option_name(option, value):
+    from wayex.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=f"--{option.replace('_', '-')} must be"):
+        TrainConfig(**{option: value})
+
+
+def test_every_waypoint_setting_reaches_the_rewarder_config():
+    config = TrainConfig(initial_threshold=0.03, threshold_steps="both", near_value_slope=2.0, inside_value_slope=0.1,
+                         inside_progress=0.5, growth_window=None, max_threshold_growth=None, gamma=0.95)
+    reward = config.waypoint_reward_config(episode_length=77)
+    assert (reward.initial_threshold, reward.threshold_steps, reward.near_value_slope) == (0.03, "both", 2.0)
+    assert (reward.inside_value_slope, reward.inside_progress, reward.growth_window) == (0.1, 0.5, None)
+    assert (reward.max_threshold_growth, reward.gamma, reward.max_episode_steps) == (None, 0.95, 77)

@@ -226,7 +226,40 @@ def test_inside_value_slope_points_at_the_waypoint_and_keeps_the_box_edge(point_
         WaypointRewardConfig(inside_value_slope=-1.0)
 
 
-@pytest.mark.parametrize("slopes", [{}, {"inside_value_slope": 0.3}, {"near_value_slope": 2.0}])
+def test_inside_progress_rises_towards_the_next_waypoint_inside_a_box(point_demo_states):
+    rewarder = make(point_demo_states, initial_threshold=0.06, inside_progress=0.5)
+    gain = rewarder.values[5] - rewarder.values[4]  # the demo steps from 0.4 (waypoint 4) to 0.3
+    at_waypoint = rewarder.score(np.array([0.4, 0.0]))[0]
+    a_third_on = rewarder.score(np.array([0.3667, 0.02]))[0]  # the sideways offset does not count
+    backwards = rewarder.score(np.array([0.43, 0.0]))[0]
+    at_goal = rewarder.score(np.array([-0.03, 0.0]))[0]
+    outside = rewarder.score(np.array([0.3667, 0.07]))[0]
+    assert at_waypoint.value == pytest.approx(rewarder.values[4])
+    assert a_third_on.index == 4 and a_third_on.value == pytest.approx(rewarder.values[4] + 0.5 * 0.333 * gain)
+    assert backwards.value == pytest.approx(rewarder.values[4])  # lam is clipped at 0
+    assert at_goal.index == 8 and at_goal.value == pytest.approx(rewarder.values[8])  # the goal has no next step
+    assert not outside.proximal and outside.value == pytest.approx(rewarder.far_value)
+    for bad in (-0.1, 1.5):
+        with pytest.raises(ValueError, match="inside_progress"):
+            WaypointRewardConfig(inside_progress=bad)
+
+
+def test_inside_progress_keeps_waypoints_in_order_along_the_demo(point_demo_states):
+    rewarder = make(point_demo_states, initial_threshold=0.06, inside_progress=1.0)
+    path = np.stack([np.linspace(0.8, 0.0, 161), np.zeros(161)], axis=1)
+    values = np.array([s.value for s in rewarder.score(path)])
+    assert np.all(np.diff(values) >= -1e-12) and values[-1] == pytest.approx(rewarder.values[-1])
+
+
+def test_a_demo_that_pauses_scores_its_repeated_waypoint_flat():
+    demo = np.array([[0.2, 0.0], [0.1, 0.0], [0.1, 0.0], [0.0, 0.0]])
+    rewarder = make(demo, initial_threshold=0.03, inside_progress=1.0)
+    scores = rewarder.score(np.array([[0.1, 0.01], [0.09, 0.0]]))
+    assert [s.index for s in scores] == [1, 1]  # the first of the two equal waypoints is the nearest
+    assert [s.value for s in scores] == pytest.approx([rewarder.values[1]] * 2)  # it has no step out
+
+
+@pytest.mark.parametrize("slopes", [{}, {"inside_value_slope": 0.3}, {"near_value_slope": 2.0}, {"inside_progress": 1.0}])
 def test_compute_scores_one_state_as_the_batched_score_does(rng, slopes):
     demo = rng.normal(size=(40, 5)) * 0.1
     config = WaypointRewardConfig(gamma=0.95, max_episode_steps=50, initial_threshold=0.03, **slopes)

@@ -85,6 +85,15 @@ class WaypointRewardConfig:
     side) and the flat value does not tell them apart (docs/results.md). Keep it below the step
     between neighbouring waypoint values (about gamma^(T-t)) so that the order of waypoints wins."""
 
+    inside_progress: float = 0.0
+    """Not in the paper (0, the default, is Eq. 3: the value is flat inside a box). A state inside
+    waypoint t's box scores ``r(t) + inside_progress * lam * (r(t + 1) - r(t))``, where ``lam`` in
+    [0, 1] is how far its projection onto the demo's step from waypoint t to t + 1 has come, so
+    that inside a box the value points at the next waypoint. Motivation: on pick-and-place the
+    agent grasped the block and held it, inside the grasp waypoint's box, for the rest of the
+    episode; nothing in the flat value said which way the carry went (docs/results.md). In
+    [0, 1]: at 1 the value is continuous along the demo's path where the boxes meet."""
+
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma < 1.0:
             raise ValueError(f"gamma must be in (0, 1), got {self.gamma}")
@@ -97,6 +106,8 @@ class WaypointRewardConfig:
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value}")
+        if not 0.0 <= self.inside_progress <= 1.0:
+            raise ValueError(f"inside_progress must be in [0, 1], got {self.inside_progress}")
         if self.initial_threshold == 0.0 and self.threshold_step_multiplier == 0.0:
             raise ValueError("initial_threshold and threshold_step_multiplier are both 0: no state could ever be proximal")
         if self.max_threshold_growth is not None and not self.max_threshold_growth >= 1.0:

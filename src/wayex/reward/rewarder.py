@@ -88,6 +88,11 @@ class WaypointRewarder:
         self.waypoints = demo * scale
         self._sq_norms = np.einsum("ij,ij->i", self.waypoints, self.waypoints)
         self.values = waypoint_values(len(demo), config.gamma)
+        # the demo's step out of each waypoint, for inside_progress; the goal (and a pause) has none
+        self._steps_out = np.vstack([np.diff(self.waypoints, axis=0), np.zeros((1, num_features))])
+        step_sq = np.einsum("ij,ij->i", self._steps_out, self._steps_out)
+        self._inv_step_sq = np.divide(1.0, step_sq, out=np.zeros_like(step_sq), where=step_sq > 0.0)
+        self._value_gain = np.append(np.diff(self.values), 0.0)
         self.far_value = config.far_value
         self.initial_thresholds = self._initial_thresholds()
         self.thresholds = self.initial_thresholds.copy()
@@ -167,6 +172,10 @@ class WaypointRewarder:
         if inside > 0.0:
             rho = np.sqrt(np.mean(np.square(offsets / widths), axis=1))
             vals = np.where(prox, vals - inside * rho, vals)
+        progress = self.config.inside_progress
+        if progress > 0.0:
+            along = np.einsum("ij,ij->i", x - self.waypoints[idx], self._steps_out[idx]) * self._inv_step_sq[idx]
+            vals = np.where(prox, vals + progress * np.clip(along, 0.0, 1.0) * self._value_gain[idx], vals)
         slope = self.config.near_value_slope
         if slope > 0.0:
             excess = np.max((offsets - widths) / widths, axis=1)
@@ -186,6 +195,9 @@ class WaypointRewarder:
             value = float(self.values[t])
             if cfg.inside_value_slope > 0.0:
                 value -= cfg.inside_value_slope * float(np.sqrt(np.mean(np.square(offsets / widths))))
+            if cfg.inside_progress > 0.0:
+                along = float((x - self.waypoints[t]) @ self._steps_out[t]) * self._inv_step_sq[t]
+                value += cfg.inside_progress * min(max(along, 0.0), 1.0) * float(self._value_gain[t])
         else:
             value = self.far_value
             if cfg.near_value_slope > 0.0:

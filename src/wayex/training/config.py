@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
+
+if TYPE_CHECKING:
+    from wayex.reward import WaypointRewardConfig
 
 Method = Literal["wayex", "sac-sparse", "sac-dense", "her", "sac-rb", "sac-mcac", "awac", "awac-mcac"]
 Algo = Literal["sac", "td3", "ddpg", "tqc"]
@@ -19,6 +22,12 @@ def _task_target_entropy(task: str) -> float | None:
         return get_task(task).spec.target_entropy
     except TaskError:
         return None
+
+
+_WAYPOINT_SETTINGS = ("initial_threshold", "threshold_step_multiplier", "threshold_steps", "threshold_growth",
+                      "misses_before_growth", "growth_window", "max_threshold_growth", "near_value_slope",
+                      "inside_value_slope", "inside_progress")
+"""The TrainConfig fields that are WaypointRewardConfig fields of the same name."""
 
 
 SETTINGS_BEFORE_THEY_EXISTED: dict[str, Any] = {"observe_waypoints": False, "threshold_steps": "both"}
@@ -99,6 +108,8 @@ class TrainConfig:
     """Score a state just outside its nearest waypoint's box r(t) - slope * (box-widths outside) instead of the far value (0: Eq. 3 as written)."""
     inside_value_slope: float = 0.0
     """Score a state inside its nearest waypoint's box r(t) - slope * (RMS offset from the waypoint in box half-widths), so the value points at the demo's state (0: Eq. 3, flat inside)."""
+    inside_progress: float = 0.0
+    """Inside waypoint t's box, add this share (0-1) of the step to r(t + 1), by how far the state has come along the demo's step from t to t + 1, so the value points at the next waypoint (0: Eq. 3, flat inside; docs/design.md)."""
     observe_waypoints: bool | None = None
     """Append the waypoint score of each state (value, proximal flag, progress along the demo) to what the policy and critics observe, so the critic need not smooth over the box edges (not in the paper; docs/design.md); none: on for wayex, off for the baselines, which have no waypoints."""
     feature_scale: tuple[float, ...] | None = None
@@ -174,6 +185,23 @@ class TrainConfig:
         if not self.net_arch or any(n < 1 for n in self.net_arch):
             raise ValueError(f"--net-arch needs positive layer sizes, got {self.net_arch}")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
+        try:  # refuse a bad waypoint setting here, before a run folder is made
+            self.waypoint_reward_config(episode_length=1)
+        except ValueError as error:
+            message = str(error)
+            for name in _WAYPOINT_SETTINGS:
+                message = message.replace(name, "--" + name.replace("_", "-"))
+            raise ConfigError(message) from error
+
+    def waypoint_reward_config(self, *, episode_length: int) -> WaypointRewardConfig:
+        """The :class:`~wayex.reward.WaypointRewardConfig` of this run's settings.
+
+        :param episode_length: the task's episode length, l_max of Eq. 3.
+        """
+        from wayex.reward import WaypointRewardConfig
+
+        return WaypointRewardConfig(gamma=self.gamma, max_episode_steps=episode_length,
+                                    **{name: getattr(self, name) for name in _WAYPOINT_SETTINGS})
 
     @property
     def run_name(self) -> str:

@@ -26,7 +26,7 @@ from wayex.errors import DemoError, RunFolderError
 from wayex.experts import record_demos
 from wayex.io import atomic_path, write_bytes_atomic, write_json_atomic, write_yaml_atomic
 from wayex.methods import FlatObservationPolicy, build_model, check_task, get_method, training_class, wrap_env
-from wayex.reward import WaypointRewardConfig, WaypointRewarder
+from wayex.reward import WaypointRewarder
 from wayex.tasks import get_task
 from wayex.wrappers import WaypointObservationPolicy
 from wayex.training.callbacks import CheckpointCallback, EvaluationCallback, ProgressCallback, WaypointLoggingCallback
@@ -96,19 +96,7 @@ def resolve_demos(config: TrainConfig) -> tuple[Demonstration, list[Demonstratio
 def build_rewarder(config: TrainConfig, demo: Demonstration) -> WaypointRewarder:
     """The waypoint rewarder of a run."""
     spec = get_task(config.task).spec
-    reward_config = WaypointRewardConfig(
-        gamma=config.gamma,
-        max_episode_steps=spec.episode_length,
-        initial_threshold=config.initial_threshold,
-        threshold_step_multiplier=config.threshold_step_multiplier,
-        threshold_steps=config.threshold_steps,
-        threshold_growth=config.threshold_growth,
-        misses_before_growth=config.misses_before_growth,
-        growth_window=config.growth_window,
-        max_threshold_growth=config.max_threshold_growth,
-        near_value_slope=config.near_value_slope,
-        inside_value_slope=config.inside_value_slope,
-    )
+    reward_config = config.waypoint_reward_config(episode_length=spec.episode_length)
     scale = config.feature_scale if config.feature_scale is not None else spec.feature_scale
     return WaypointRewarder(demo_features=demo.states, config=reward_config, feature_scale=np.array(scale, dtype=np.float64))
 
