@@ -92,7 +92,8 @@ class WaypointRewardConfig:
     that inside a box the value points at the next waypoint. Motivation: on pick-and-place the
     agent grasped the block and held it, inside the grasp waypoint's box, for the rest of the
     episode; nothing in the flat value said which way the carry went (docs/results.md). In
-    [0, 1]: at 1 the value is continuous along the demo's path where the boxes meet."""
+    [0, 1], so that no state of waypoint t's box scores above r(t + 1) and the order of the
+    waypoints stays."""
 
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma < 1.0:
