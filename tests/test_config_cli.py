@@ -36,7 +36,8 @@ def test_bad_values_are_refused():
         TrainConfig(steps=0)
 
 
-@pytest.mark.parametrize(("option", "value"), [("inside_progress", 1.5), ("near_value_slope", -1.0), ("growth_window", 0)])
+@pytest.mark.parametrize(("option", "value"), [("inside_progress", 1.5), ("near_value_slope", -1.0), ("growth_window", 0),
+                                               ("max_threshold_growth", 0.5), ("threshold_growth", -1.0)])
 def test_a_bad_waypoint_setting_is_refused_by_its_option_name(option, value):
     from wayex.errors import ConfigError
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import asdict, dataclass, field, fields
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -188,10 +189,9 @@ class TrainConfig:
         try:  # refuse a bad waypoint setting here, before a run folder is made
             self.waypoint_reward_config(episode_length=1)
         except ValueError as error:
-            message = str(error)
-            for name in _WAYPOINT_SETTINGS:
-                message = message.replace(name, "--" + name.replace("_", "-"))
-            raise ConfigError(message) from error
+            # whole names only: threshold_growth is also the tail of max_threshold_growth
+            option = re.compile(r"\b(" + "|".join(_WAYPOINT_SETTINGS) + r")\b")
+            raise ConfigError(option.sub(lambda m: "--" + m.group(1).replace("_", "-"), str(error))) from error
 
     def waypoint_reward_config(self, *, episode_length: int) -> WaypointRewardConfig:
         """The :class:`~wayex.reward.WaypointRewardConfig` of this run's settings.
