@@ -10,12 +10,13 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from wayex.experts import record_demos
 from wayex.experts.recording import expert_for, rollout
 from wayex.tasks import get_task, make_env, task_ids
-from wayex.tasks.robosuite import CUBE, DOOR_OPEN_ANGLE, HINGE, LIFT_HEIGHT, lift_features
+from wayex.tasks.robosuite import CUBE, CUBE_QUAT, DOOR_OPEN_ANGLE, EEF_QUAT, HINGE, LIFT_HEIGHT, lift_features
 
 pytestmark = pytest.mark.integration
 
 TASKS = ("rs-lift", "rs-door")
 OBS_SIZE = {"rs-lift": 54, "rs-door": 57}
+NUM_FEATURES = {"rs-lift": 8, "rs-door": 5}
 
 
 @pytest.fixture(scope="module", params=TASKS)
@@ -29,7 +30,7 @@ def test_both_tasks_are_registered_with_their_spec():
     assert set(TASKS) <= set(task_ids())
     for task in TASKS:
         spec = get_task(task).spec
-        assert spec.family == "robosuite" and spec.episode_length == 50 and spec.num_features == 5
+        assert spec.family == "robosuite" and spec.episode_length == 50 and spec.num_features == NUM_FEATURES[task]
         assert spec.placement_names[2].endswith("_yaw") and spec.goal_layout is not None
 
 
@@ -42,7 +43,7 @@ def test_spaces_and_time_limit_truncates_instead_of_terminating(env):
     assert env.observation_space.shape == (OBS_SIZE[env.spec_.task_id],) and env.action_space.shape == (7,)
     env.set_placement("uniform")
     obs, info = env.reset(seed=3)
-    assert obs.dtype == np.float32 and info["features"].shape == (5,)
+    assert obs.dtype == np.float32 and info["features"].shape == (NUM_FEATURES[env.spec_.task_id],)
     for step in range(1, 60):
         obs, reward, terminated, truncated, info = env.step(np.zeros(7, dtype=np.float32))
         assert reward == -1.0 and not terminated and not info["is_success"]
@@ -116,12 +117,53 @@ def test_goal_tests_match_robosuites_success_threshold():
     np.testing.assert_allclose(lift_features(obs)[:4], [-0.1, -0.2, -LIFT_HEIGHT - 0.01, 0.01])
 
 
+def _quat_xyzw(axis, angle):
+    axis = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
+    return np.array([*(np.sin(angle / 2.0) * axis), np.cos(angle / 2.0)])
+
+
+def _compose(q1, q2):  # the rotation q1 after q2, both (x, y, z, w)
+    x1, y1, z1, w1 = q1
+    x2, y2, z2, w2 = q2
+    return np.array([w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2])
+
+
+@pytest.mark.parametrize(("hand_yaw", "cube_yaw", "expected"), [
+    (0.0, 0.0, 0.0), (0.3, 0.1, 0.2), (0.1, 0.3, -0.2), (0.0, np.pi / 2.0, 0.0), (0.2, np.pi, 0.2),
+    (0.0, np.pi / 2.0 - 0.1, 0.1), (0.9, 0.0, 0.9 - np.pi / 2.0),
+])
+def test_lift_yaw_feature_is_the_hand_to_cube_turn_modulo_a_quarter(hand_yaw, cube_yaw, expected):
+    pointing_down = _quat_xyzw([1.0, 0.0, 0.0], np.pi)
+    obs = np.zeros(54)
+    obs[EEF_QUAT] = _compose(_quat_xyzw([0.0, 0.0, 1.0], hand_yaw), pointing_down)
+    obs[CUBE_QUAT] = _quat_xyzw([0.0, 0.0, 1.0], cube_yaw)
+    yaw, tilt_x, tilt_y = lift_features(obs)[5:]
+    assert yaw == pytest.approx(expected, abs=1e-9)
+    assert (tilt_x, tilt_y) == (pytest.approx(0.0, abs=1e-9), pytest.approx(0.0, abs=1e-9))
+
+
+def test_lift_tilt_feature_is_the_approach_axis_off_the_vertical():
+    pointing_down = _quat_xyzw([1.0, 0.0, 0.0], np.pi)
+    obs = np.zeros(54)
+    obs[EEF_QUAT] = _compose(_quat_xyzw([0.0, 1.0, 0.0], 0.2), pointing_down)  # tipped 0.2 rad about y
+    tilt = lift_features(obs)[6:]
+    np.testing.assert_allclose(tilt, [-np.sin(0.2), 0.0], atol=1e-9)
+
+
+def test_lift_expert_ends_square_to_the_cube():
+    demo = record_demos("rs-lift", episodes=1, seed=1)[0]
+    names = get_task("rs-lift").spec.feature_names
+    yaw = demo.states[:, names.index("hand_minus_cube_yaw")]
+    assert abs(yaw[0]) > 0.1 and abs(yaw[-1]) < 0.05  # seed 1's cube starts turned; the hand turns to it
+
+
 def test_record_two_demos_with_actions():
     demos = record_demos("rs-door", episodes=2, seed=0)
     assert len(demos) == 2 and all(d.success and d.source == "wayex-scripted-robosuite" for d in demos)
     for demo in demos:
         assert demo.actions.shape == (demo.num_states - 1, 7) and demo.observations.shape == (demo.num_states, 57)
-        assert demo.placement.shape == (3,) and demo.states.shape == (demo.num_states, 5)
+        assert demo.placement.shape == (3,) and demo.states.shape == (demo.num_states, 5)  # rs-door
     assert not np.array_equal(demos[0].placement, demos[1].placement)
 
 
