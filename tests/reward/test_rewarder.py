@@ -212,6 +212,32 @@ def test_near_value_slope_falls_off_with_box_widths(point_demo_states):
     assert make(point_demo_states).score(np.array([0.4, 0.04]))[0].value == pytest.approx(rewarder.far_value)
 
 
+def test_near_window_gives_the_near_value_only_just_past_the_episodes_progress(point_demo_states):
+    rewarder = make(point_demo_states, near_value_slope=2.0, near_window=2)
+    far, values = rewarder.far_value, rewarder.values
+
+    def just_off(waypoint):  # 0.01 past the waypoint's 0.02 box: e = 0.5, near value r(t) - 1
+        return np.array([0.8 - 0.1 * waypoint, 0.03])
+
+    rewarder.reset()
+    assert rewarder.compute(just_off(1)).value == pytest.approx(far)  # no box reached yet
+    assert rewarder.compute(np.array([0.8, 0.0])).proximal  # waypoint 0
+    assert rewarder.compute(just_off(2)).value == pytest.approx(values[2] - 1.0)
+    assert rewarder.compute(just_off(3)).value == pytest.approx(far)  # 3 past waypoint 0
+    assert rewarder.compute(np.array([0.6, 0.0])).proximal  # waypoint 2
+    assert rewarder.compute(just_off(4)).value == pytest.approx(values[4] - 1.0)
+    assert rewarder.compute(just_off(1)).value == pytest.approx(values[1] - 1.0)  # behind the progress: near
+    rewarder.reset()
+    assert rewarder.compute(just_off(2)).value == pytest.approx(far)  # a new episode starts from nothing
+    assert rewarder.score(just_off(4), last_proximal=2)[0].value == pytest.approx(values[4] - 1.0)
+    assert rewarder.score(just_off(4))[0].value == pytest.approx(far)
+    batch = rewarder.score(np.stack([just_off(4)] * 3), last_proximal=np.array([2, 1, -1]))
+    assert [s.value for s in batch] == pytest.approx([values[4] - 1.0, far, far])
+    assert make(point_demo_states, near_value_slope=2.0).score(just_off(4))[0].value == pytest.approx(values[4] - 1.0)
+    with pytest.raises(ValueError, match="near_window"):
+        WaypointRewardConfig(near_window=-1)
+
+
 def test_inside_value_slope_points_at_the_waypoint_and_keeps_the_box_edge(point_demo_states):
     rewarder = make(point_demo_states, inside_value_slope=0.3)
     at_waypoint = rewarder.score(np.array([0.4, 0.0]))[0]
@@ -259,15 +285,18 @@ def test_a_demo_that_pauses_scores_its_repeated_waypoint_flat():
     assert [s.value for s in scores] == pytest.approx([rewarder.values[1]] * 2)  # it has no step out
 
 
-@pytest.mark.parametrize("slopes", [{}, {"inside_value_slope": 0.3}, {"near_value_slope": 2.0}, {"inside_progress": 1.0}])
+@pytest.mark.parametrize("slopes", [{}, {"inside_value_slope": 0.3}, {"near_value_slope": 2.0}, {"inside_progress": 1.0},
+                                    {"near_value_slope": 2.0, "near_window": 3}])
 def test_compute_scores_one_state_as_the_batched_score_does(rng, slopes):
     demo = rng.normal(size=(40, 5)) * 0.1
     config = WaypointRewardConfig(gamma=0.95, max_episode_steps=50, initial_threshold=0.03, **slopes)
     batched = WaypointRewarder(demo_features=demo, config=config, feature_scale=np.array([1, 1, 1, 1, 0.1]))
     online = WaypointRewarder(demo_features=demo, config=config, feature_scale=np.array([1, 1, 1, 1, 0.1]))
     states = demo[rng.integers(0, 40, 300)] + rng.normal(size=(300, 5)) * 0.03
-    for state in states:
-        expected = batched.score(state)[0]
+    for step, state in enumerate(states):
+        if step % 20 == 0:
+            online.reset()
+        expected = batched.score(state, last_proximal=online.last_proximal)[0]
         got = online.compute(state)
         assert (got.index, got.proximal) == (expected.index, expected.proximal)
         assert got.value == pytest.approx(expected.value, abs=1e-12)

@@ -59,6 +59,37 @@ def test_the_policy_adapter_appends_what_the_wrapper_appends_and_grows_nothing(p
     np.testing.assert_array_equal(rewarder.miss_counts, misses)
 
 
+def test_the_policy_adapter_keeps_the_episodes_progress_for_near_window(point_env, point_demo_states):
+    config = WaypointRewardConfig(gamma=0.9, max_episode_steps=20, initial_threshold=0.02, threshold_step_multiplier=0.0,
+                                  near_value_slope=2.0, near_window=1)
+    rewarder = WaypointRewarder(demo_features=point_demo_states, config=config)
+    env = WaypointObservationWrapper(WaypointRewardWrapper(point_env, rewarder), rewarder)
+    seen = []
+
+    class Recorder:
+        def predict(self, observation, deterministic=False):
+            seen.append(np.array(observation))
+            return np.zeros(2, dtype=np.float32), None
+
+    adapter = WaypointObservationPolicy(Recorder(), rewarder, point_env.features)
+    raw = point_env.observation_space.shape[0]
+    obs, _ = env.reset(seed=0)
+    adapter.reset()
+    for _ in range(4):  # along the demo to waypoint 4
+        adapter.predict(obs[:raw])
+        np.testing.assert_allclose(seen[-1], obs, rtol=1e-6)
+        obs, *_ = env.step(np.array([-1.0, 0.0], dtype=np.float32))
+    adapter.predict(obs[:raw])
+    point_env.set_placement("demo", np.array([0.3, 0.03]))  # starts just outside waypoint 5's box
+    obs, info = env.reset(seed=1)
+    assert not info["waypoint_proximal"] and info["waypoint_value"] == pytest.approx(rewarder.far_value)
+    adapter.predict(obs[:raw])  # without a reset it still counts waypoint 4 as reached: the near value
+    assert seen[-1][raw] > obs[raw]
+    adapter.reset()
+    adapter.predict(obs[:raw])
+    np.testing.assert_allclose(seen[-1], obs, rtol=1e-6)
+
+
 def test_needs_the_reward_wrapper_below_it(point_env, point_demo_states):
     rewarder = make_rewarder(point_demo_states)
     with pytest.raises(KeyError, match="wrap a WaypointRewardWrapper"):

@@ -157,10 +157,14 @@ class WaypointRewarder:
         """
         return np.all(np.abs(self._scaled(features) - self.waypoints[indices]) <= self.thresholds[indices], axis=1)
 
-    def score(self, features: np.ndarray) -> list[WaypointScore]:
+    def score(self, features: np.ndarray, *, last_proximal: int | np.ndarray | None = None) -> list[WaypointScore]:
         """Eq. 3 for each state, without updating thresholds or counters.
 
         :param features: shape (K,) or (N, K), unscaled.
+        :param last_proximal: with ``config.near_window`` set, the last waypoint whose box each
+            state's episode has been in before it (one int for all, or shape (N,); None or a
+            negative entry: none yet), which gates the near value as :meth:`compute` does;
+            ignored without ``near_window``.
         """
         x = self._scaled(features)
         idx, _ = self._nearest_scaled(x)
@@ -179,7 +183,12 @@ class WaypointRewarder:
         slope = self.config.near_value_slope
         if slope > 0.0:
             excess = np.max((offsets - widths) / widths, axis=1)
-            vals = np.where(prox, vals, np.maximum(self.far_value, self.values[idx] - slope * excess))
+            near = np.maximum(self.far_value, self.values[idx] - slope * excess)
+            window = self.config.near_window
+            if window is not None:
+                reached = np.broadcast_to(-1 if last_proximal is None else np.asarray(last_proximal), idx.shape)
+                near = np.where((reached >= 0) & (idx <= reached + window), near, self.far_value)
+            vals = np.where(prox, vals, near)
         return [WaypointScore(int(i), bool(p), float(v)) for i, p, v in zip(idx, prox, vals)]
 
     def _score_one(self, x: np.ndarray) -> WaypointScore:
@@ -200,7 +209,8 @@ class WaypointRewarder:
                 value += cfg.inside_progress * min(max(along, 0.0), 1.0) * float(self._value_gain[t])
         else:
             value = self.far_value
-            if cfg.near_value_slope > 0.0:
+            window = cfg.near_window
+            if cfg.near_value_slope > 0.0 and (window is None or (self.last_proximal is not None and t <= self.last_proximal + window)):
                 excess = float(np.max((offsets - widths) / widths))
                 value = max(self.far_value, float(self.values[t]) - cfg.near_value_slope * excess)
         return WaypointScore(t, proximal, value)

@@ -41,7 +41,8 @@ def evaluate(
 ) -> EvalResult:
     """Run ``episodes`` episodes of ``model`` in ``env`` and count successes.
 
-    :param model: anything with SB3's ``predict(obs, deterministic=...)``.
+    :param model: anything with SB3's ``predict(obs, deterministic=...)``; its ``reset()``, if it has one, is called at
+        the start of every episode.
     :param env: an unwrapped task env (its reward is the sparse one).
     :param episodes: how many episodes.
     :param placement: ``demo`` (demo placement + N(0, sigma)) or ``uniform`` (the task's own distribution).
@@ -55,6 +56,8 @@ def evaluate(
     successes, returns, lengths = [], [], []
     for i in range(episodes):
         obs, _ = env.reset(seed=seed + i)
+        if callable(getattr(model, "reset", None)):  # a policy that keeps episode state (WaypointObservationPolicy)
+            model.reset()
         total, steps, success = 0.0, 0, False
         while True:
             action, _ = model.predict(obs, deterministic=deterministic)

@@ -86,7 +86,9 @@ class WaypointObservationPolicy:
     """Lets a model trained with :class:`WaypointObservationWrapper` act on the task env's own observations.
 
     Scores each observation with the rewarder's side-effect-free :meth:`~WaypointRewarder.score`
-    (evaluation never grows a threshold) and appends the same entries as the wrapper.
+    (evaluation never grows a threshold) and appends the same entries as the wrapper. Like the
+    wrapper it keeps the episode's last proximal waypoint, which a ``near_window`` rewarder needs:
+    call :meth:`reset` at the start of every episode (:func:`~wayex.training.evaluate` does).
 
     :param model: an SB3 model trained on the augmented observations.
     :param rewarder: the run's rewarder, with the thresholds it trained with.
@@ -97,12 +99,22 @@ class WaypointObservationPolicy:
         self.model = model
         self.rewarder = rewarder
         self.features = features
+        self._last_proximal: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Start a new episode (of every env of a batch): no waypoint reached yet."""
+        self._last_proximal = None
 
     def augment(self, observation: np.ndarray) -> np.ndarray:
         """The observation (one, or a batch along the first axis) with the waypoint entries appended."""
         obs = np.asarray(observation, dtype=np.float32)
         batch = obs.reshape(-1, obs.shape[-1])
-        scores = self.rewarder.score(np.stack([self.features(o) for o in batch]))
+        if self._last_proximal is None or self._last_proximal.shape != (len(batch),):
+            self._last_proximal = np.full(len(batch), -1, dtype=np.int64)
+        scores = self.rewarder.score(np.stack([self.features(o) for o in batch]), last_proximal=self._last_proximal)
+        for row, s in enumerate(scores):
+            if s.proximal:
+                self._last_proximal[row] = s.index
         extra = np.stack([waypoint_observation(self.rewarder, value=s.value, proximal=s.proximal, index=s.index) for s in scores])
         return np.concatenate([batch, extra], axis=1).reshape(*obs.shape[:-1], obs.shape[-1] + extra.shape[1])
 
