@@ -235,7 +235,18 @@ def test_near_window_gives_the_near_value_only_just_past_the_episodes_progress(p
     assert [s.value for s in batch] == pytest.approx([values[4] - 1.0, far, far])
     assert make(point_demo_states, near_value_slope=2.0).score(just_off(4))[0].value == pytest.approx(values[4] - 1.0)
     with pytest.raises(ValueError, match="near_window"):
-        WaypointRewardConfig(near_window=-1)
+        WaypointRewardConfig(near_window=-1, near_value_slope=1.0)
+    with pytest.raises(ValueError, match="near_value_slope = 0 gives none"):
+        WaypointRewardConfig(near_window=2)
+
+
+def test_near_window_counts_from_the_last_box_not_the_furthest(point_demo_states):
+    rewarder = make(point_demo_states, near_value_slope=2.0, near_window=2)
+    rewarder.reset()
+    assert rewarder.compute(np.array([0.4, 0.0])).index == 4  # waypoint 4's box
+    assert rewarder.compute(np.array([0.7, 0.0])).index == 1  # back to waypoint 1's
+    assert rewarder.compute(np.array([0.3, 0.03])).value == pytest.approx(rewarder.far_value)  # 5 > 1 + 2
+    assert rewarder.score(np.array([0.3, 0.03]), last_proximal=1)[0].value == pytest.approx(rewarder.far_value)
 
 
 def test_inside_value_slope_points_at_the_waypoint_and_keeps_the_box_edge(point_demo_states):

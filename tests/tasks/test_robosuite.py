@@ -10,7 +10,9 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from wayex.experts import record_demos
 from wayex.experts.recording import expert_for, rollout
 from wayex.tasks import get_task, make_env, task_ids
-from wayex.tasks.robosuite import CUBE, CUBE_QUAT, DOOR_OPEN_ANGLE, EEF_QUAT, HINGE, LIFT_HEIGHT, lift_features
+from wayex.tasks.robosuite import (
+    CUBE, CUBE_QUAT, DOOR_OPEN_ANGLE, EEF_QUAT, HINGE, LIFT_HEIGHT, lift_features, rotation_matrix,
+)
 
 pytestmark = pytest.mark.integration
 
@@ -143,12 +145,30 @@ def test_lift_yaw_feature_is_the_hand_to_cube_turn_modulo_a_quarter(hand_yaw, cu
     assert (tilt_x, tilt_y) == (pytest.approx(0.0, abs=1e-9), pytest.approx(0.0, abs=1e-9))
 
 
-def test_lift_tilt_feature_is_the_approach_axis_off_the_vertical():
+@pytest.mark.parametrize(("axis", "expected"), [([0.0, 1.0, 0.0], [-np.sin(0.2), 0.0]), ([1.0, 0.0, 0.0], [0.0, np.sin(0.2)])])
+def test_lift_tilt_feature_is_the_approach_axis_off_the_vertical(axis, expected):
     pointing_down = _quat_xyzw([1.0, 0.0, 0.0], np.pi)
     obs = np.zeros(54)
-    obs[EEF_QUAT] = _compose(_quat_xyzw([0.0, 1.0, 0.0], 0.2), pointing_down)  # tipped 0.2 rad about y
-    tilt = lift_features(obs)[6:]
-    np.testing.assert_allclose(tilt, [-np.sin(0.2), 0.0], atol=1e-9)
+    obs[EEF_QUAT] = _compose(_quat_xyzw(axis, 0.2), pointing_down)  # tipped 0.2 rad about a world axis
+    np.testing.assert_allclose(lift_features(obs)[6:], expected, atol=1e-9)
+
+
+def test_lift_yaw_feature_reads_a_cube_tipped_onto_its_side():
+    pointing_down = _quat_xyzw([1.0, 0.0, 0.0], np.pi)
+    obs = np.zeros(54)
+    obs[EEF_QUAT] = pointing_down
+    obs[CUBE_QUAT] = _compose(_quat_xyzw([0.0, 0.0, 1.0], 0.3), _quat_xyzw([0.0, 1.0, 0.0], np.pi / 2.0))
+    assert lift_features(obs)[5] == pytest.approx(-0.3, abs=1e-9)  # its x axis points up; its y axis gives the yaw
+
+
+def test_lift_yaw_feature_stays_within_a_quarter_turn_at_the_jump():
+    pointing_down = _quat_xyzw([1.0, 0.0, 0.0], np.pi)
+    obs = np.zeros(54)
+    for hand_yaw in (np.pi / 4.0 - 1e-6, np.pi / 4.0 + 1e-6):
+        obs[EEF_QUAT] = _compose(_quat_xyzw([0.0, 0.0, 1.0], hand_yaw), pointing_down)
+        assert abs(lift_features(obs)[5]) == pytest.approx(np.pi / 4.0, abs=1e-5)
+    with pytest.raises(ValueError, match="one quaternion"):
+        rotation_matrix(np.zeros((2, 4)))
 
 
 def test_lift_expert_ends_square_to_the_cube():
@@ -163,7 +183,7 @@ def test_record_two_demos_with_actions():
     assert len(demos) == 2 and all(d.success and d.source == "wayex-scripted-robosuite" for d in demos)
     for demo in demos:
         assert demo.actions.shape == (demo.num_states - 1, 7) and demo.observations.shape == (demo.num_states, 57)
-        assert demo.placement.shape == (3,) and demo.states.shape == (demo.num_states, 5)  # rs-door
+        assert demo.placement.shape == (3,) and demo.states.shape == (demo.num_states, NUM_FEATURES["rs-door"])
     assert not np.array_equal(demos[0].placement, demos[1].placement)
 
 

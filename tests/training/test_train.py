@@ -65,6 +65,21 @@ def test_a_run_folder_is_never_overwritten(wayex_run):
     assert (wayex_run.run_dir / "model.zip").read_bytes() == before
 
 
+def test_a_run_whose_tasks_features_have_changed_says_so_on_load(wayex_run, tmp_path):
+    import shutil
+
+    from wayex.demo import Demonstration, load_demos, save_demos
+
+    old = tmp_path / "old_features"
+    shutil.copytree(wayex_run.run_dir, old)
+    demo = load_demos(old / "demo.npz")[0]
+    earlier = Demonstration(states=demo.states[:, :5], feature_names=demo.feature_names[:5], task_id=demo.task_id,
+                            placement=demo.placement)
+    save_demos(old / "demo.npz", [earlier])
+    with pytest.raises(RunFolderError, match=r"earlier 5 features .* now has 7 .* train it again"):
+        load_run(old)
+
+
 def test_eval_reports_demo_and_full_distribution(wayex_run):
     report = evaluate_run(wayex_run.run_dir, episodes=1, seed=0)
     assert set(report["placements"]) == {"demo", "trained_sigma", "full_distribution"}

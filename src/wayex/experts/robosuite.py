@@ -14,7 +14,7 @@ import numpy as np
 
 from wayex.errors import TaskError
 from wayex.tasks.base import TaskEnv
-from wayex.tasks.robosuite import CUBE, CUBE_QUAT, EEF, EEF_QUAT, HANDLE, gripper_opening, import_robosuite
+from wayex.tasks.robosuite import CUBE, CUBE_QUAT, EEF, EEF_QUAT, HANDLE, gripper_opening, import_robosuite, yaw_of
 
 SOURCE = "wayex-scripted-robosuite"
 
@@ -25,11 +25,6 @@ action and lags behind it under contact and gravity; a high gain with the action
 ROTATION_GAIN = 4.0
 """Action per radian of orientation error (the controller turns at most 0.5 rad per unit)."""
 OPEN, CLOSE = -1.0, 1.0
-
-
-def _yaw_of(quat_xyzw: np.ndarray) -> float:
-    x, y, z, w = quat_xyzw
-    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
 
 
 class _Controller:
@@ -80,7 +75,7 @@ class LiftController(_Controller):
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float64)
         if self._target_rotation is None:
-            yaw = (_yaw_of(obs[CUBE_QUAT]) - np.pi / 2.0 + np.pi / 4.0) % (np.pi / 2.0) - np.pi / 4.0
+            yaw = (yaw_of(obs[CUBE_QUAT]) - np.pi / 2.0 + np.pi / 4.0) % (np.pi / 2.0) - np.pi / 4.0
             self._target_rotation = self._turned(obs, yaw)
         cube, eef = obs[CUBE], obs[EEF]
         self._phase_steps += 1

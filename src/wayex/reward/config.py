@@ -77,13 +77,14 @@ class WaypointRewardConfig:
     falls off with the distance from the demo rather than in one cliff."""
 
     near_window: int | None = None
-    """Not in the paper (None, the default: every waypoint). With ``near_value_slope`` > 0, a state
-    near waypoint t gets the near value only if the episode has already been within the box of a
-    waypoint at least ``t - near_window``; otherwise it gets the far value. Motivation: the nearest
+    """Not in the paper (None, the default: every waypoint). Needs ``near_value_slope`` > 0. A state
+    near (not within) waypoint t gets the near value only if ``t <= last_proximal + near_window``,
+    ``last_proximal`` being the last waypoint whose box the episode has been in; otherwise, and
+    before the episode has been in any box, it gets the far value. Motivation: the nearest
     waypoint of a state can lie far ahead of the episode's progress. On rs-lift, a hand hovering
     over the cube with its fingers closed is nearest the demo's last waypoints (the cube in the
     closed fingers), at a near value of -4 to -9, where following the demo down with open
-    fingers scores -25 to -28; the policy hovered there for the rest of training
+    fingers scores -28 to -11; the policy hovered there for the rest of training
     (docs/results.md). The window makes the near value a reward for the next few waypoints only,
     as ``growth_window`` does for threshold growth. The gate depends on the episode so far: see
     :meth:`~wayex.reward.WaypointRewarder.score` for scoring outside an episode."""
@@ -127,6 +128,8 @@ class WaypointRewardConfig:
             raise ValueError(f"max_threshold_growth must be >= 1 (or None for no cap), got {self.max_threshold_growth}")
         if self.near_window is not None and self.near_window < 0:
             raise ValueError(f"near_window must be >= 0 (or None: every waypoint), got {self.near_window}")
+        if self.near_window is not None and self.near_value_slope == 0.0:
+            raise ValueError("near_window gates the near value, and near_value_slope = 0 gives none: set both or neither")
         if self.growth_window is not None and self.growth_window < 1:
             raise ValueError(f"growth_window must be >= 1 (or None: every miss counts), got {self.growth_window}")
         if self.misses_before_growth < 1:

@@ -210,7 +210,8 @@ class WaypointRewarder:
         else:
             value = self.far_value
             window = cfg.near_window
-            if cfg.near_value_slope > 0.0 and (window is None or (self.last_proximal is not None and t <= self.last_proximal + window)):
+            in_window = window is None or (self.last_proximal is not None and t <= self.last_proximal + window)
+            if cfg.near_value_slope > 0.0 and in_window:
                 excess = float(np.max((offsets - widths) / widths))
                 value = max(self.far_value, float(self.values[t]) - cfg.near_value_slope * excess)
         return WaypointScore(t, proximal, value)

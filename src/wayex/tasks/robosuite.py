@@ -127,7 +127,10 @@ def rotation_matrix(quat_xyzw: np.ndarray) -> np.ndarray:
     >>> np.round(rotation_matrix(np.array([0.0, 0.0, np.sin(np.pi / 4), np.cos(np.pi / 4)])), 6).tolist()
     [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
     """
-    x, y, z, w = np.asarray(quat_xyzw, dtype=np.float64)
+    quat = np.asarray(quat_xyzw, dtype=np.float64)
+    if quat.shape != (4,):
+        raise ValueError(f"rotation_matrix takes one quaternion of shape (4,), got shape {quat.shape}")
+    x, y, z, w = quat
     return np.array([
         [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
         [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
@@ -135,26 +138,37 @@ def rotation_matrix(quat_xyzw: np.ndarray) -> np.ndarray:
     ])
 
 
-def _yaw(rotation: np.ndarray) -> float:
+def yaw_of(quat_xyzw: np.ndarray) -> float:
+    """Heading (rad) of a body's x axis about the world's vertical (the z-y-x Euler yaw)."""
+    rotation = rotation_matrix(quat_xyzw)
     return float(np.arctan2(rotation[1, 0], rotation[0, 0]))
 
 
+def cube_yaw(quat_xyzw: np.ndarray) -> float:
+    """Heading (rad) of the cube's most nearly horizontal axis: its yaw, also once it has tipped onto a side."""
+    rotation = rotation_matrix(quat_xyzw)
+    axis = int(np.argmin(np.abs(rotation[2])))
+    return float(np.arctan2(rotation[1, axis], rotation[0, axis]))
+
+
 def hand_to_cube_yaw(obs: np.ndarray) -> np.ndarray:
-    """The hand's yaw minus the cube's, reduced to [-pi/4, pi/4) (rad): 0 when the fingers are square to a pair of faces.
+    """The hand's yaw minus the cube's, reduced to [-pi/4, pi/4] (rad): 0 when the fingers are square to a pair of faces.
 
     A cube looks the same every quarter turn, so the angle is taken modulo pi/2. The Panda's
     fingers close along the world y axis at the start (hand yaw 0), the orientation in which
-    they are square to a cube of yaw 0.
+    they are square to a cube of yaw 0. The reduction jumps from pi/4 to -pi/4 where the hand
+    is half-way between two pairs of faces, the turn farthest from any grasp; the scripted
+    expert starts at most pi/4 off and turns towards 0.
     """
-    relative = _yaw(rotation_matrix(obs[EEF_QUAT])) - _yaw(rotation_matrix(obs[CUBE_QUAT]))
+    relative = yaw_of(obs[EEF_QUAT]) - cube_yaw(obs[CUBE_QUAT])
     return np.array([(relative + np.pi / 4.0) % (np.pi / 2.0) - np.pi / 4.0])
 
 
 def hand_tilt(obs: np.ndarray) -> np.ndarray:
-    """The horizontal (x, y) part of the hand's approach axis: (0, 0) pointing straight down at the table.
+    """The horizontal (x, y) part of the hand's approach axis, in the world frame: (0, 0) pointing straight down.
 
-    Relative to the cube's upright axis, which is the world's vertical while it stands on the
-    table. Each is the sine of the tilt in that direction (the Panda starts at 0.13 in x).
+    That is the tilt against the cube's upright axis while the cube stands on the table. Each
+    entry is the sine of the tilt in that direction (the Panda starts at 0.13 in x).
     """
     return rotation_matrix(obs[EEF_QUAT])[:2, 2]
 
@@ -163,7 +177,8 @@ def lift_features(obs: np.ndarray) -> np.ndarray:
     """eef - cube (3), cube height - goal height (1), gripper opening (1), hand - cube yaw (1), hand tilt (2)."""
     obs = np.asarray(obs, dtype=np.float64)
     return np.concatenate([
-        obs[EEF] - obs[CUBE], obs[CUBE][2:3] - obs[LIFT_GOAL], gripper_opening(obs), hand_to_cube_yaw(obs), hand_tilt(obs),
+        obs[EEF] - obs[CUBE], obs[CUBE][2:3] - obs[LIFT_GOAL], gripper_opening(obs),
+        hand_to_cube_yaw(obs), hand_tilt(obs),
     ])
 
 
@@ -191,9 +206,10 @@ def rs_lift_spec() -> TaskSpec:
         ),
         # the positions and the opening are in metres, the scale of the thresholds: weight 1 (the
         # opening matters here: the cube is lifted only once it is closed on). The cube comes at
-        # any yaw and the expert turns the hand to it, up to 45 degrees (the paper, §IV-D: "the rotation of the block being different in each episode"); without the yaw
-        # and the tilt, the 7-dim actions turn the hand unobserved and the fingers close beside
-        # or across the cube. Weight 0.1 on those: a 0.02 box is 0.2 rad (11 degrees) of yaw.
+        # any yaw and the expert turns the hand to it, up to 45 degrees (the paper, §IV-D: "the
+        # rotation of the block being different in each episode"); without the yaw and the
+        # tilt, the 7-dim actions turn the hand unobserved and the fingers close beside or
+        # across the cube. Weight 0.1 on those: a 0.02 box is 0.2 rad (11 degrees) of yaw.
         feature_scale=(1.0, 1.0, 1.0, 1.0, 1.0, 0.1, 0.1, 0.1),
         placement_names=("cube_x", "cube_y", "cube_yaw"),
         description="robosuite 1.5 Lift, Panda, OSC_POSE: lift the cube above 4 cm over the table",

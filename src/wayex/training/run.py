@@ -120,6 +120,23 @@ def eval_policy(model: Any, method: Any, spec: Any, config: TrainConfig, rewarde
     return None
 
 
+def _run_demos(run_dir: Path, task: str) -> list[Demonstration]:
+    """The demonstrations a run folder was trained with, checked against the task's features now.
+
+    :raises RunFolderError: if the task's features have changed since the run was trained (its
+        model, rewarder and replay buffer belong to the old features).
+    """
+    demos = load_demos(run_dir / DEMO_FILE, task_id=task)
+    names = get_task(task).spec.feature_names
+    if demos[0].feature_names != names:
+        raise RunFolderError(
+            f"{str(run_dir)!r} was trained with {task!r}'s earlier {demos[0].num_features} features "
+            f"({', '.join(demos[0].feature_names)}); {task!r} now has {len(names)} ({', '.join(names)}), so the "
+            f"run can be neither loaded nor resumed: train it again with `wayex train {task}`"
+        )
+    return demos
+
+
 def _restore_rewarder(rewarder: WaypointRewarder, path: Path) -> None:
     """Put back the thresholds and counters :func:`_save_state` (or a checkpoint) wrote to ``path``."""
     with np.load(path) as state:
@@ -275,7 +292,7 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
     # even when it starts again from step 0: config.demo may have changed or been recorded anew since
     own_demos = checkpoint is not None or (resume and (run_dir / DEMO_FILE).is_file())
     if own_demos:
-        demos = load_demos(run_dir / DEMO_FILE, task_id=config.task, feature_names=spec.feature_names)
+        demos = _run_demos(run_dir, config.task)
         demo = demos[0]
     else:
         demo, demos = resolve_demos(config)
@@ -465,6 +482,7 @@ def load_run(run_dir: str | Path) -> tuple[TrainConfig, Any, Demonstration]:
         if not (folder / name).is_file():
             raise RunFolderError(f"{str(folder)!r} is not a finished wayex run folder: {name} is missing")
     config = TrainConfig.from_dict(yaml.safe_load((folder / CONFIG_FILE).read_text()))
+    demo = _run_demos(folder, config.task)[0]
     method = get_method(config.method)
     cls = training_class(method, config)
     if method.goal_conditioned:
@@ -474,7 +492,6 @@ def load_run(run_dir: str | Path) -> tuple[TrainConfig, Any, Demonstration]:
         model: Any = FlatObservationPolicy(cls.load(folder / MODEL_FILE, env=env, device="cpu"), entry.spec.goal_layout)
     else:
         model = cls.load(folder / MODEL_FILE, device="cpu")
-    demo = load_demos(folder / DEMO_FILE, task_id=config.task)[0]
     if config.observe_waypoints:
         rewarder = build_rewarder(config, demo)
         if (folder / REWARDER_FILE).is_file():

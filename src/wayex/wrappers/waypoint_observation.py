@@ -86,9 +86,11 @@ class WaypointObservationPolicy:
     """Lets a model trained with :class:`WaypointObservationWrapper` act on the task env's own observations.
 
     Scores each observation with the rewarder's side-effect-free :meth:`~WaypointRewarder.score`
-    (evaluation never grows a threshold) and appends the same entries as the wrapper. Like the
-    wrapper it keeps the episode's last proximal waypoint, which a ``near_window`` rewarder needs:
-    call :meth:`reset` at the start of every episode (:func:`~wayex.training.evaluate` does).
+    (evaluation never grows a threshold) and appends the same entries as the wrapper. It keeps the
+    episode's last proximal waypoint itself, which the rewarder keeps in training and a
+    ``near_window`` rewarder needs: call :meth:`reset` at the start of every episode
+    (:func:`~wayex.training.evaluate` does). One ``reset`` starts every row of a batch afresh, so
+    a batch must be envs that start their episodes together.
 
     :param model: an SB3 model trained on the augmented observations.
     :param rewarder: the run's rewarder, with the thresholds it trained with.
@@ -106,7 +108,10 @@ class WaypointObservationPolicy:
         self._last_proximal = None
 
     def augment(self, observation: np.ndarray) -> np.ndarray:
-        """The observation (one, or a batch along the first axis) with the waypoint entries appended."""
+        """The observation (one, or a batch along the first axis) with the waypoint entries appended.
+
+        Advances the episode's progress (the last proximal waypoint) by the scored states.
+        """
         obs = np.asarray(observation, dtype=np.float32)
         batch = obs.reshape(-1, obs.shape[-1])
         if self._last_proximal is None or self._last_proximal.shape != (len(batch),):
