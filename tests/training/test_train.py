@@ -148,10 +148,10 @@ def test_observing_waypoints_needs_a_waypoint_method():
 
 
 def test_a_task_can_set_sacs_entropy_target_and_the_option_overrides_it():
-    assert TrainConfig(task="pick-and-place").target_entropy == 0.0  # Fetch's own (tasks/fetch.py)
-    assert TrainConfig(task="pick-and-place", method="sac-sparse").target_entropy == 0.0  # every SAC method alike
+    assert TrainConfig(task="pick-and-place").target_entropy == -2.0  # Fetch's own (tasks/fetch.py)
+    assert TrainConfig(task="pick-and-place", method="sac-sparse").target_entropy == -2.0  # every SAC method alike
     assert TrainConfig(task="pick-and-place", target_entropy=-4.0).target_entropy == -4.0
     assert TrainConfig(task="pick-and-place", algo="td3").target_entropy is None  # TD3 has no entropy term
     assert TrainConfig(task="door-open").target_entropy is None  # SB3's -dim(action)
     again = TrainConfig.from_dict(TrainConfig(task="pick-and-place").to_dict())
-    assert again.target_entropy == 0.0
+    assert again.target_entropy == -2.0

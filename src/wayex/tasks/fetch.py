@@ -80,9 +80,11 @@ def pick_and_place_spec() -> TaskSpec:
         placement_names=("object_x", "object_y", "goal_x", "goal_y", "goal_z"),
         # at SB3's -4 the gripper's action noise shrinks to a few hundredths while the agent
         # approaches with the hand open, and it never closes on the block once there (parked at
-        # the waypoint before the grasp for 40k steps); at 0 it grasps, and WayEx learns the task
-        # (docs/results.md)
-        target_entropy=0.0,
+        # the waypoint before the grasp for 40k steps); at 0 it grasps but, the fingers moving
+        # relative to where they are, one noisy step of a carry opens them and drops the block
+        # (seed 1, its goal in the air). At -2 it grasps and carries: seeds 0 and 1 learn, seed 2
+        # at neither (docs/results.md)
+        target_entropy=-2.0,
         description="gymnasium-robotics FetchPickAndPlace-v4: pick a block up and place it at a goal (on the table or in the air)",
         goal_layout=GoalLayout(
             observation=slice(0, FETCH_OBS_SIZE), achieved_goal=OBJECT, desired_goal=GOAL, goal_reached=fetch_goal_reached
