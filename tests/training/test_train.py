@@ -155,3 +155,28 @@ def test_a_task_can_set_sacs_entropy_target_and_the_option_overrides_it():
     assert TrainConfig(task="door-open").target_entropy is None  # SB3's -dim(action)
     again = TrainConfig.from_dict(TrainConfig(task="pick-and-place").to_dict())
     assert again.target_entropy == -2.0
+
+
+def test_a_task_starts_from_its_own_train_settings_and_the_user_overrides_them():
+    config = TrainConfig(task="rs-lift")
+    assert (config.near_window, config.inside_progress, config.target_entropy) == (5, 1.0, 0.0)  # tasks/robosuite.py
+    assert TrainConfig(task="rs-lift", inside_progress=0.5, near_window=2).inside_progress == 0.5
+    assert TrainConfig(task="rs-lift", near_window=2).near_window == 2
+    library = TrainConfig(task="rs-lift", task_defaults=False)
+    assert (library.near_window, library.inside_progress, library.target_entropy) == (None, 0.0, None)
+    assert TrainConfig(task="door-open").near_window is None  # a task without its own settings
+    again = TrainConfig.from_dict(config.to_dict())
+    assert (again.near_window, again.inside_progress) == (5, 1.0)
+    older = {key: value for key, value in library.to_dict().items() if key != "task_defaults"}
+    assert TrainConfig.from_dict(older).near_window is None  # a config.yaml from before task defaults ran without them
+
+
+def test_every_tasks_train_defaults_are_train_settings():
+    from dataclasses import fields
+
+    from wayex.tasks import get_task, task_ids
+
+    names = {f.name for f in fields(TrainConfig)}
+    for task in task_ids():
+        assert set(get_task(task).spec.train_defaults) <= names, task
+        TrainConfig(task=task)  # and valid ones

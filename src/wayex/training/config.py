@@ -13,6 +13,17 @@ Method = Literal["wayex", "sac-sparse", "sac-dense", "her", "sac-rb", "sac-mcac"
 Algo = Literal["sac", "td3", "ddpg", "tqc"]
 
 
+def _task_train_defaults(task: str) -> dict[str, Any]:
+    """The task's own ``wayex train`` settings (``TaskSpec.train_defaults``); none for an unknown task id."""
+    from wayex.errors import TaskError
+    from wayex.tasks import get_task
+
+    try:
+        return dict(get_task(task).spec.train_defaults)
+    except TaskError:
+        return {}
+
+
 def _task_target_entropy(task: str) -> float | None:
     """The task's own entropy target; None for SB3's, and for an unknown task id (the run reports
     that, with the list of tasks, where it looks the task up)."""
@@ -31,7 +42,7 @@ _WAYPOINT_SETTINGS = ("initial_threshold", "threshold_step_multiplier", "thresho
 """The TrainConfig fields that are WaypointRewardConfig fields of the same name."""
 
 
-SETTINGS_BEFORE_THEY_EXISTED: dict[str, Any] = {"observe_waypoints": False, "threshold_steps": "both"}
+SETTINGS_BEFORE_THEY_EXISTED: dict[str, Any] = {"observe_waypoints": False, "threshold_steps": "both", "task_defaults": False}
 """What a run did where its config.yaml predates an option (0.1.0's behaviour)."""
 
 
@@ -45,6 +56,8 @@ class TrainConfig:
     """wayex (ours, one state-only demo) or a baseline of the paper (see `wayex methods`)."""
     algo: Algo = "sac"
     """Off-policy algorithm that carries WayEx (sac, td3, ddpg, tqc); the baselines are defined on SAC or AWAC."""
+    task_defaults: bool = True
+    """Start from the task's own settings (`wayex tasks` lists them) wherever a setting is left at the library's default; --no-task-defaults: the library's defaults everywhere."""
     demos: int = 1
     """Expert demonstrations the method learns from (the paper: 1 or 100 for sac-rb, sac-mcac, awac, awac-mcac; WayEx: 1)."""
     demo: str | None = None
@@ -80,7 +93,7 @@ class TrainConfig:
     action_noise: float = 0.1
     """Std of the Gaussian exploration noise of TD3 and DDPG (deterministic policies), in units of the half action range."""
     target_entropy: float | None = None
-    """Entropy the tuned coefficient aims at (SAC, TQC; none: the task's own, `wayex tasks`, else SB3's -dim(action)); higher keeps exploring longer."""
+    """Entropy the tuned coefficient aims at (SAC, TQC; none: the task's own, `wayex tasks`, unless --no-task-defaults, else SB3's -dim(action)); higher keeps exploring longer."""
     pretrain_steps: int = 25_000
     """Offline gradient steps on the demos before going online (AWAC; the paper: 25,000)."""
     awac_lambda: float = 1.0
@@ -148,6 +161,14 @@ class TrainConfig:
         from wayex.errors import ConfigError
         from wayex.methods import check_algo, get_method
 
+        if self.task_defaults:
+            library = {f.name: f.default for f in fields(self)}
+            for name, value in _task_train_defaults(self.task).items():
+                if name not in library:
+                    raise ConfigError(f"task {self.task!r} sets an unknown train setting {name!r}")
+                # a setting at the library's default counts as not given (config.yaml keeps the result)
+                if getattr(self, name) == library[name]:
+                    object.__setattr__(self, name, value)
         method = get_method(self.method)
         check_algo(method, self.algo)
         method.check_demos(self.demos)
@@ -177,7 +198,7 @@ class TrainConfig:
             object.__setattr__(self, "far_bootstrap", self.target != "reward")
         if self.observe_waypoints is None:
             object.__setattr__(self, "observe_waypoints", method.uses_waypoints)
-        if self.target_entropy is None and self.algo in ("sac", "tqc") and not method.pretraining:
+        if self.target_entropy is None and self.task_defaults and self.algo in ("sac", "tqc") and not method.pretraining:
             object.__setattr__(self, "target_entropy", _task_target_entropy(self.task))
         if self.learning_starts is None:
             object.__setattr__(self, "learning_starts", 0 if method.pretraining else 1000)
