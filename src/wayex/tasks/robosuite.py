@@ -212,11 +212,11 @@ def rs_lift_spec() -> TaskSpec:
         # across the cube. Weight 0.1 on those: a 0.02 box is 0.2 rad (11 degrees) of yaw.
         feature_scale=(1.0, 1.0, 1.0, 1.0, 1.0, 0.1, 0.1, 0.1),
         placement_names=("cube_x", "cube_y", "cube_yaw"),
-        # measured on seed 0 (docs/results.md): at SB3's entropy target the 7-dim noise died before
-        # the hand found the grasp; with the defaults' near value a hand closed above the cube is
-        # nearest the demo's last waypoints and hovers there; the window keeps the near value to
-        # the next waypoints, and the progress term points the hand at the cube and the fingers
-        # shut inside the boxes. With all three: 0.8 at 60k steps, none without
+        # measured on seed 0 (docs/results.md): the library's settings, at SB3's entropy target or
+        # at 0, never held a success in 40k steps; a hand closed above the cube is nearest the
+        # demo's last waypoints and hovered there. The window keeps the near value to the next
+        # waypoints, and the progress term points the fingers shut inside the pre-grasp boxes;
+        # with both and the target 0: 0.8 at 60k steps (the window alone: none in 40k)
         target_entropy=0.0,
         train_defaults={"near_window": 5, "inside_progress": 1.0},
         description="robosuite 1.5 Lift, Panda, OSC_POSE: lift the cube above 4 cm over the table",
