@@ -152,8 +152,8 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
         if spec.target_entropy is not None:
             print(f"  trains SAC with target entropy {spec.target_entropy:g} (--target-entropy overrides it)")
         if spec.train_defaults:
-            options = " ".join(f"--{name.replace('_', '-')} {value:g}" if isinstance(value, float)
-                               else f"--{name.replace('_', '-')} {value}" for name, value in spec.train_defaults.items())
+            options = " ".join(f"--{name.replace('_', '-')} {format(value, 'g') if isinstance(value, float) else value}"
+                               for name, value in spec.train_defaults.items())
             print(f"  trains with {options} (the task's own; another value, or --no-task-defaults, overrides them)")
     if args.all:
         from wayex.tasks.metaworld import generic_description, generic_task_ids

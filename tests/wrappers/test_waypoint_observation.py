@@ -15,6 +15,17 @@ def make_rewarder(states):
     )
 
 
+class RecordingModel:
+    """Keeps every observation it is asked to act on, and does nothing."""
+
+    def __init__(self) -> None:
+        self.seen: list[np.ndarray] = []
+
+    def predict(self, observation, deterministic=False):
+        self.seen.append(np.array(observation))
+        return np.zeros(2, dtype=np.float32), None
+
+
 def test_observation_carries_the_score_of_the_state_it_belongs_to(point_env, point_demo_states):
     rewarder = make_rewarder(point_demo_states)
     env = WaypointObservationWrapper(WaypointRewardWrapper(point_env, rewarder), rewarder)
@@ -39,14 +50,9 @@ def test_the_wrapped_env_passes_gymnasiums_check(point_env, point_demo_states):
 def test_the_policy_adapter_appends_what_the_wrapper_appends_and_grows_nothing(point_env, point_demo_states):
     rewarder = make_rewarder(point_demo_states)
     env = WaypointObservationWrapper(WaypointRewardWrapper(point_env, rewarder), rewarder)
-    seen = []
-
-    class Recorder:
-        def predict(self, observation, deterministic=False):
-            seen.append(np.array(observation))
-            return np.zeros(2, dtype=np.float32), None
-
-    adapter = WaypointObservationPolicy(Recorder(), rewarder, point_env.features)
+    model = RecordingModel()
+    seen = model.seen
+    adapter = WaypointObservationPolicy(model, rewarder, point_env.features)
     obs, _ = env.reset(seed=0)
     raw = point_env.observation_space.shape[0]
     for action in ([-1.0, 0.0], [0.0, 1.0], [0.0, 1.0]):
@@ -64,14 +70,9 @@ def test_the_policy_adapter_keeps_the_episodes_progress_for_near_window(point_en
                                   near_value_slope=2.0, near_window=1)
     rewarder = WaypointRewarder(demo_features=point_demo_states, config=config)
     env = WaypointObservationWrapper(WaypointRewardWrapper(point_env, rewarder), rewarder)
-    seen = []
-
-    class Recorder:
-        def predict(self, observation, deterministic=False):
-            seen.append(np.array(observation))
-            return np.zeros(2, dtype=np.float32), None
-
-    adapter = WaypointObservationPolicy(Recorder(), rewarder, point_env.features)
+    model = RecordingModel()
+    seen = model.seen
+    adapter = WaypointObservationPolicy(model, rewarder, point_env.features)
     raw = point_env.observation_space.shape[0]
     obs, _ = env.reset(seed=0)
     adapter.reset()

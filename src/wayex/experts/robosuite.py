@@ -14,7 +14,10 @@ import numpy as np
 
 from wayex.errors import TaskError
 from wayex.tasks.base import TaskEnv
-from wayex.tasks.robosuite import CUBE, CUBE_QUAT, EEF, EEF_QUAT, HANDLE, gripper_opening, import_robosuite, yaw_of
+from wayex.tasks.robosuite import (
+    CUBE, CUBE_QUAT, EEF, EEF_QUAT, HANDLE, gripper_opening, import_robosuite,
+    quarter_turn_offset, yaw_of,
+)
 
 SOURCE = "wayex-scripted-robosuite"
 
@@ -75,7 +78,7 @@ class LiftController(_Controller):
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float64)
         if self._target_rotation is None:
-            yaw = (yaw_of(obs[CUBE_QUAT]) - np.pi / 2.0 + np.pi / 4.0) % (np.pi / 2.0) - np.pi / 4.0
+            yaw = quarter_turn_offset(yaw_of(obs[CUBE_QUAT]) - np.pi / 2.0)
             self._target_rotation = self._turned(obs, yaw)
         cube, eef = obs[CUBE], obs[EEF]
         self._phase_steps += 1

@@ -151,6 +151,15 @@ def cube_yaw(quat_xyzw: np.ndarray) -> float:
     return float(np.arctan2(rotation[1, axis], rotation[0, axis]))
 
 
+def quarter_turn_offset(angle: float) -> float:
+    """``angle`` reduced modulo a quarter turn to [-pi/4, pi/4] (rad): how far a cube's faces are turned from it.
+
+    >>> round(quarter_turn_offset(np.pi / 2.0 + 0.1), 6), round(quarter_turn_offset(0.9), 6)
+    (0.1, -0.670796)
+    """
+    return (angle + np.pi / 4.0) % (np.pi / 2.0) - np.pi / 4.0
+
+
 def hand_to_cube_yaw(obs: np.ndarray) -> np.ndarray:
     """The hand's yaw minus the cube's, reduced to [-pi/4, pi/4] (rad): 0 when the fingers are square to a pair of faces.
 
@@ -160,8 +169,7 @@ def hand_to_cube_yaw(obs: np.ndarray) -> np.ndarray:
     is half-way between two pairs of faces, the turn farthest from any grasp; the scripted
     expert starts at most pi/4 off and turns towards 0.
     """
-    relative = yaw_of(obs[EEF_QUAT]) - cube_yaw(obs[CUBE_QUAT])
-    return np.array([(relative + np.pi / 4.0) % (np.pi / 2.0) - np.pi / 4.0])
+    return np.array([quarter_turn_offset(yaw_of(obs[EEF_QUAT]) - cube_yaw(obs[CUBE_QUAT]))])
 
 
 def hand_tilt(obs: np.ndarray) -> np.ndarray:

@@ -8,30 +8,20 @@ from typing import TYPE_CHECKING, Any, Literal
 
 if TYPE_CHECKING:
     from wayex.reward import WaypointRewardConfig
+    from wayex.tasks.base import TaskSpec
 
 Method = Literal["wayex", "sac-sparse", "sac-dense", "her", "sac-rb", "sac-mcac", "awac", "awac-mcac"]
 Algo = Literal["sac", "td3", "ddpg", "tqc"]
 
 
-def _task_train_defaults(task: str) -> dict[str, Any]:
-    """The task's own ``wayex train`` settings (``TaskSpec.train_defaults``); none for an unknown task id."""
+def _task_spec(task: str) -> TaskSpec | None:
+    """The task's spec, for its own settings; None for an unknown task id (the run reports that,
+    with the list of tasks, where it looks the task up)."""
     from wayex.errors import TaskError
     from wayex.tasks import get_task
 
     try:
-        return dict(get_task(task).spec.train_defaults)
-    except TaskError:
-        return {}
-
-
-def _task_target_entropy(task: str) -> float | None:
-    """The task's own entropy target; None for SB3's, and for an unknown task id (the run reports
-    that, with the list of tasks, where it looks the task up)."""
-    from wayex.errors import TaskError
-    from wayex.tasks import get_task
-
-    try:
-        return get_task(task).spec.target_entropy
+        return get_task(task).spec
     except TaskError:
         return None
 
@@ -161,9 +151,10 @@ class TrainConfig:
         from wayex.errors import ConfigError
         from wayex.methods import check_algo, get_method
 
-        if self.task_defaults:
+        spec = _task_spec(self.task)
+        if self.task_defaults and spec is not None:
             library = {f.name: f.default for f in fields(self)}
-            for name, value in _task_train_defaults(self.task).items():
+            for name, value in spec.train_defaults.items():
                 if name not in library:
                     raise ConfigError(f"task {self.task!r} sets an unknown train setting {name!r}")
                 # a setting at the library's default counts as not given (config.yaml keeps the result)
@@ -198,8 +189,9 @@ class TrainConfig:
             object.__setattr__(self, "far_bootstrap", self.target != "reward")
         if self.observe_waypoints is None:
             object.__setattr__(self, "observe_waypoints", method.uses_waypoints)
-        if self.target_entropy is None and self.task_defaults and self.algo in ("sac", "tqc") and not method.pretraining:
-            object.__setattr__(self, "target_entropy", _task_target_entropy(self.task))
+        has_entropy_term = self.algo in ("sac", "tqc") and not method.pretraining
+        if self.target_entropy is None and self.task_defaults and spec is not None and has_entropy_term:
+            object.__setattr__(self, "target_entropy", spec.target_entropy)
         if self.learning_starts is None:
             object.__setattr__(self, "learning_starts", 0 if method.pretraining else 1000)
         if self.learning_starts < 0 or self.waypoint_warmup_steps < 0 or self.demo_index < 0:
