@@ -249,6 +249,40 @@ def test_near_window_counts_from_the_last_box_not_the_furthest(point_demo_states
     assert rewarder.score(np.array([0.3, 0.03]), last_proximal=1)[0].value == pytest.approx(rewarder.far_value)
 
 
+def test_near_beyond_window_frontier_scores_a_shortcut_from_the_windows_last_box(point_demo_states):
+    slope = 0.05  # small enough that none of the values below reach the far value
+    rewarder = make(point_demo_states, near_value_slope=slope, near_window=2, near_beyond_window="frontier")
+    values, far = rewarder.values, rewarder.far_value
+
+    def just_off(waypoint):  # 0.01 past the waypoint's 0.02 box: e = 0.5
+        return np.array([0.8 - 0.1 * waypoint, 0.03])
+
+    rewarder.reset()
+    # no box yet: the frontier is waypoint 1 (= -1 + 2), and waypoint 1 itself is scored as usual
+    assert rewarder.compute(just_off(1)).value == pytest.approx(values[1] - slope * 0.5)
+    assert rewarder.compute(np.array([0.8, 0.0])).proximal  # waypoint 0: the frontier moves to 2
+    assert rewarder.compute(just_off(2)).value == pytest.approx(values[2] - slope * 0.5)
+    # waypoint 6, 4 past the window's end, is measured from waypoint 2's box: 0.4 away, e = 19
+    shortcut = rewarder.compute(just_off(6))
+    assert shortcut.index == 6 and not shortcut.proximal
+    assert shortcut.value == pytest.approx(values[2] - slope * 19.0) and shortcut.value > far
+    assert rewarder.compute(just_off(3)).value == pytest.approx(values[2] - slope * 4.0)  # 0.1 from waypoint 2
+    assert rewarder.score(just_off(3), last_proximal=1)[0].value == pytest.approx(values[3] - slope * 0.5)
+    batch = rewarder.score(np.stack([just_off(3)] * 3), last_proximal=np.array([1, 0, -1]))
+    assert [s.value for s in batch] == pytest.approx([values[3] - slope * 0.5, values[2] - slope * 4.0,
+                                                      values[1] - slope * 9.0])
+    # the far value still floors it, as for any near value
+    steep = make(point_demo_states, near_value_slope=2.0, near_window=2, near_beyond_window="frontier")
+    assert steep.score(just_off(6), last_proximal=0)[0].value == pytest.approx(far)
+    # past the window nothing pays more than the window's last waypoint, and nearer to its box pays more
+    path = np.stack([np.linspace(0.6, 0.0, 61), np.full(61, 0.03)], axis=1)
+    capped = np.array([s.value for s in rewarder.score(path, last_proximal=0)])
+    assert np.all(capped <= values[2] - slope * 0.5 + 1e-12)
+    assert np.all(np.diff(capped) <= 1e-12) and capped[-1] < capped[0]
+    with pytest.raises(ValueError, match="near_beyond_window"):
+        WaypointRewardConfig(near_beyond_window="clamp")
+
+
 def test_inside_value_slope_points_at_the_waypoint_and_keeps_the_box_edge(point_demo_states):
     rewarder = make(point_demo_states, inside_value_slope=0.3)
     at_waypoint = rewarder.score(np.array([0.4, 0.0]))[0]
@@ -297,7 +331,8 @@ def test_a_demo_that_pauses_scores_its_repeated_waypoint_flat():
 
 
 @pytest.mark.parametrize("slopes", [{}, {"inside_value_slope": 0.3}, {"near_value_slope": 2.0}, {"inside_progress": 1.0},
-                                    {"near_value_slope": 2.0, "near_window": 3}])
+                                    {"near_value_slope": 2.0, "near_window": 3},
+                                    {"near_value_slope": 2.0, "near_window": 3, "near_beyond_window": "frontier"}])
 def test_compute_scores_one_state_as_the_batched_score_does(rng, slopes):
     demo = rng.normal(size=(40, 5)) * 0.1
     config = WaypointRewardConfig(gamma=0.95, max_episode_steps=50, initial_threshold=0.03, **slopes)

@@ -89,6 +89,17 @@ class WaypointRewardConfig:
     as ``growth_window`` does for threshold growth. The gate depends on the episode so far: see
     :meth:`~wayex.reward.WaypointRewarder.score` for scoring outside an episode."""
 
+    near_beyond_window: str = "far"
+    """Not in the paper. What a state near a waypoint past ``near_window`` scores: ``far`` (the
+    default) the far value; ``frontier`` the near value of the window's last waypoint
+    ``c = max(last_proximal + near_window, 0)`` (``last_proximal`` -1 before any box), measured from
+    c's own box: ``max(far_value, r(c) - near_value_slope * e_c)``, ``e_c`` >= 0 the box-widths
+    outside it. Motivation: with ``far``, on the 90-state Meta-World demos one narrowly missed box
+    sends every waypoint past the window to the far value, and the policy that has stepped over
+    the window's end gets no direction back (peg-insert-side: best waypoint 40 with a window of 5,
+    58 without, docs/results.md). ``frontier`` keeps the window's cap on what a shortcut can pay,
+    without the cliff: the value points at the next boxes to reach."""
+
     inside_value_slope: float = 0.0
     """Not in the paper (0, the default, is Eq. 3: the value is flat inside a box). A proximal
     state scores ``r(t) - inside_value_slope * rho``, where ``rho`` in [0, 1] is its RMS offset
@@ -128,6 +139,8 @@ class WaypointRewardConfig:
             raise ValueError(f"max_threshold_growth must be >= 1 (or None for no cap), got {self.max_threshold_growth}")
         if self.near_window is not None and self.near_window < 0:
             raise ValueError(f"near_window must be >= 0 (or None: every waypoint), got {self.near_window}")
+        if self.near_beyond_window not in ("far", "frontier"):
+            raise ValueError(f"near_beyond_window must be 'far' or 'frontier', got {self.near_beyond_window!r}")
         if self.near_window is not None and self.near_value_slope == 0.0:
             raise ValueError("near_window gates the near value, and near_value_slope = 0 gives none: set both or neither")
         if self.growth_window is not None and self.growth_window < 1:

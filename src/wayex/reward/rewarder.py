@@ -163,8 +163,8 @@ class WaypointRewarder:
         :param features: shape (K,) or (N, K), unscaled.
         :param last_proximal: with ``config.near_window`` set, the last waypoint whose box each
             state's episode has been in before it (one int for all, or shape (N,); None or a
-            negative entry: none yet), which gates the near value as :meth:`compute` does;
-            ignored without ``near_window``.
+            negative entry: none yet), which gates the near value as :meth:`compute` does
+            (``near_beyond_window``); ignored without ``near_window``.
         """
         x = self._scaled(features)
         idx, _ = self._nearest_scaled(x)
@@ -182,14 +182,30 @@ class WaypointRewarder:
             vals = np.where(prox, vals + progress * np.clip(along, 0.0, 1.0) * self._value_gain[idx], vals)
         slope = self.config.near_value_slope
         if slope > 0.0:
-            excess = np.max((offsets - widths) / widths, axis=1)
-            near = np.maximum(self.far_value, self.values[idx] - slope * excess)
+            scored, gated_far = idx, np.zeros(idx.shape, dtype=bool)
             window = self.config.near_window
-            if window is not None:
+            if window is not None:  # the batched twin of _near_scored_waypoint
                 reached = np.broadcast_to(-1 if last_proximal is None else np.asarray(last_proximal), idx.shape)
-                near = np.where((reached >= 0) & (idx <= reached + window), near, self.far_value)
+                if self.config.near_beyond_window == "frontier":
+                    scored = np.minimum(idx, np.maximum(np.maximum(reached, -1) + window, 0))
+                else:
+                    gated_far = (reached < 0) | (idx > reached + window)
+            widths = self.thresholds[scored]
+            excess = np.maximum(np.max((np.abs(x - self.waypoints[scored]) - widths) / widths, axis=1), 0.0)
+            near = np.where(gated_far, self.far_value, np.maximum(self.far_value, self.values[scored] - slope * excess))
             vals = np.where(prox, vals, near)
         return [WaypointScore(int(i), bool(p), float(v)) for i, p, v in zip(idx, prox, vals)]
+
+    def _near_scored_waypoint(self, nearest: int, last_proximal: int | None) -> int | None:
+        """The waypoint whose box a state near (not within) waypoint ``nearest`` is measured from
+        for the near value, under ``near_window``; None: the far value."""
+        window = self.config.near_window
+        if window is None:
+            return nearest
+        reached = -1 if last_proximal is None else last_proximal
+        if self.config.near_beyond_window == "frontier":
+            return min(nearest, max(reached + window, 0))
+        return nearest if 0 <= reached and nearest <= reached + window else None
 
     def _score_one(self, x: np.ndarray) -> WaypointScore:
         """:meth:`score` of one scaled state, in 1-D operations: it runs on every env step, and the
@@ -209,11 +225,12 @@ class WaypointRewarder:
                 value += cfg.inside_progress * min(max(along, 0.0), 1.0) * float(self._value_gain[t])
         else:
             value = self.far_value
-            window = cfg.near_window
-            in_window = window is None or (self.last_proximal is not None and t <= self.last_proximal + window)
-            if cfg.near_value_slope > 0.0 and in_window:
-                excess = float(np.max((offsets - widths) / widths))
-                value = max(self.far_value, float(self.values[t]) - cfg.near_value_slope * excess)
+            scored = self._near_scored_waypoint(t, self.last_proximal) if cfg.near_value_slope > 0.0 else None
+            if scored is not None:
+                if scored != t:  # a frontier waypoint: measured from its own box
+                    offsets, widths = np.abs(x - self.waypoints[scored]), self.thresholds[scored]
+                excess = max(float(np.max((offsets - widths) / widths)), 0.0)
+                value = max(self.far_value, float(self.values[scored]) - cfg.near_value_slope * excess)
         return WaypointScore(t, proximal, value)
 
     def compute(self, features: np.ndarray) -> WaypointScore:

@@ -28,7 +28,7 @@ def _task_spec(task: str) -> TaskSpec | None:
 
 _WAYPOINT_SETTINGS = ("initial_threshold", "threshold_step_multiplier", "threshold_steps", "threshold_growth",
                       "misses_before_growth", "growth_window", "max_threshold_growth", "near_value_slope",
-                      "near_window", "inside_value_slope", "inside_progress")
+                      "near_window", "near_beyond_window", "inside_value_slope", "inside_progress")
 """The TrainConfig fields that are WaypointRewardConfig fields of the same name."""
 
 
@@ -112,6 +112,8 @@ class TrainConfig:
     """Score a state just outside its nearest waypoint's box r(t) - slope * (box-widths outside) instead of the far value (0: Eq. 3 as written)."""
     near_window: int | None = None
     """Give the near value only to a waypoint at most this many past the episode's last proximal one, the far value beyond (none: every waypoint); not in the paper, docs/design.md."""
+    near_beyond_window: Literal["far", "frontier"] = "far"
+    """With --near-window: a state nearest a waypoint past the window scores far (the far value) or frontier (the near value of the window's last waypoint, measured from its box: no cliff); not in the paper, docs/design.md."""
     inside_value_slope: float = 0.0
     """Score a state inside its nearest waypoint's box r(t) - slope * (RMS offset from the waypoint in box half-widths), so the value points at the demo's state (0: Eq. 3, flat inside)."""
     inside_progress: float = 0.0
