@@ -98,7 +98,8 @@ class WaypointRewardConfig:
     sends every waypoint past the window to the far value, and the policy that has stepped over
     the window's end gets no direction back (peg-insert-side: best waypoint 40 with a window of 5,
     58 without, docs/results.md). ``frontier`` keeps the window's cap on what a shortcut can pay,
-    without the cliff: the value points at the next boxes to reach."""
+    without the cliff: the value points at the next boxes to reach. Measured on both tasks: no
+    better than ``far`` (docs/design.md)."""
 
     inside_value_slope: float = 0.0
     """Not in the paper (0, the default, is Eq. 3: the value is flat inside a box). A proximal
