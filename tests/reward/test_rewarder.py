@@ -249,6 +249,24 @@ def test_near_window_counts_from_the_last_box_not_the_furthest(point_demo_states
     assert rewarder.score(np.array([0.3, 0.03]), last_proximal=1)[0].value == pytest.approx(rewarder.far_value)
 
 
+def test_near_value_radius_gives_the_far_value_beyond_it(point_demo_states):
+    rewarder = make(point_demo_states, near_value_slope=0.05, near_value_radius=2.0)
+    values, far = rewarder.values, rewarder.far_value
+    within = rewarder.score(np.array([0.4, 0.06]))[0]  # 0.04 past a 0.02 box: e = 2, on the radius
+    beyond = rewarder.score(np.array([0.4, 0.061]))[0]
+    assert within.value == pytest.approx(values[4] - 0.05 * 2.0) and within.value > far
+    assert beyond.index == 4 and beyond.value == pytest.approx(far)
+    unlimited = make(point_demo_states, near_value_slope=0.05)
+    assert unlimited.score(np.array([0.4, 0.061]))[0].value == pytest.approx(values[4] - 0.05 * 2.05)
+    rewarder.reset()
+    assert rewarder.compute(np.array([0.4, 0.061])).value == pytest.approx(far)
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(ValueError, match="near_value_radius"):
+            WaypointRewardConfig(near_value_radius=bad, near_value_slope=1.0)
+    with pytest.raises(ValueError, match="near_value_slope = 0 gives none"):
+        WaypointRewardConfig(near_value_radius=2.0)
+
+
 def test_near_beyond_window_frontier_scores_a_shortcut_from_the_windows_last_box(point_demo_states):
     slope = 0.05  # small enough that none of the values below reach the far value
     rewarder = make(point_demo_states, near_value_slope=slope, near_window=2, near_beyond_window="frontier")
@@ -332,7 +350,8 @@ def test_a_demo_that_pauses_scores_its_repeated_waypoint_flat():
 
 @pytest.mark.parametrize("slopes", [{}, {"inside_value_slope": 0.3}, {"near_value_slope": 2.0}, {"inside_progress": 1.0},
                                     {"near_value_slope": 2.0, "near_window": 3},
-                                    {"near_value_slope": 2.0, "near_window": 3, "near_beyond_window": "frontier"}])
+                                    {"near_value_slope": 2.0, "near_window": 3, "near_beyond_window": "frontier"},
+                                    {"near_value_slope": 2.0, "near_value_radius": 1.5}])
 def test_compute_scores_one_state_as_the_batched_score_does(rng, slopes):
     demo = rng.normal(size=(40, 5)) * 0.1
     config = WaypointRewardConfig(gamma=0.95, max_episode_steps=50, initial_threshold=0.03, **slopes)

@@ -76,6 +76,16 @@ class WaypointRewardConfig:
     ``max(far_value, r(t) - near_value_slope * e)`` instead of the far value, so that the value
     falls off with the distance from the demo rather than in one cliff."""
 
+    near_value_radius: float | None = None
+    """Not in the paper (None, the default: no limit but the far value). Needs ``near_value_slope``
+    > 0. A state more than this many box-widths outside its waypoint's box (``e`` above) scores
+    the far value. Without it the near value reaches the far value only at
+    ``e = (r(t) - far_value) / near_value_slope``, which grows along the demo (about 4 box-widths
+    at a Meta-World demo's start, 12 near its end), so a state far off the demo on one feature
+    still counts as near a late waypoint. On peg-insert-side and assembly the long runs drag
+    the object along the table towards the goal, 6 box-widths below the demo's lift, at a near
+    value of the demo's late waypoints (docs/results.md)."""
+
     near_window: int | None = None
     """Not in the paper (None, the default: every waypoint). Needs ``near_value_slope`` > 0. A state
     near (not within) waypoint t gets the near value only if ``t <= last_proximal + near_window``,
@@ -140,6 +150,11 @@ class WaypointRewardConfig:
             raise ValueError(f"max_threshold_growth must be >= 1 (or None for no cap), got {self.max_threshold_growth}")
         if self.near_window is not None and self.near_window < 0:
             raise ValueError(f"near_window must be >= 0 (or None: every waypoint), got {self.near_window}")
+        if self.near_value_radius is not None and not (math.isfinite(self.near_value_radius)
+                                                       and self.near_value_radius >= 0.0):
+            raise ValueError(f"near_value_radius must be a finite number >= 0 (or None: no limit), got {self.near_value_radius}")
+        if self.near_value_radius is not None and self.near_value_slope == 0.0:
+            raise ValueError("near_value_radius limits the near value, and near_value_slope = 0 gives none: set both or neither")
         if self.near_beyond_window not in ("far", "frontier"):
             raise ValueError(f"near_beyond_window must be 'far' or 'frontier', got {self.near_beyond_window!r}")
         if self.near_window is not None and self.near_value_slope == 0.0:

@@ -192,6 +192,9 @@ class WaypointRewarder:
                     gated_far = (reached < 0) | (idx > reached + window)
             widths = self.thresholds[scored]
             excess = np.maximum(np.max((np.abs(x - self.waypoints[scored]) - widths) / widths, axis=1), 0.0)
+            radius = self.config.near_value_radius
+            if radius is not None:
+                gated_far = gated_far | (excess > radius)
             near = np.where(gated_far, self.far_value, np.maximum(self.far_value, self.values[scored] - slope * excess))
             vals = np.where(prox, vals, near)
         return [WaypointScore(int(i), bool(p), float(v)) for i, p, v in zip(idx, prox, vals)]
@@ -230,7 +233,8 @@ class WaypointRewarder:
                 if scored != t:  # a frontier waypoint: measured from its own box
                     offsets, widths = np.abs(x - self.waypoints[scored]), self.thresholds[scored]
                 excess = max(float(np.max((offsets - widths) / widths)), 0.0)
-                value = max(self.far_value, float(self.values[scored]) - cfg.near_value_slope * excess)
+                if cfg.near_value_radius is None or excess <= cfg.near_value_radius:
+                    value = max(self.far_value, float(self.values[scored]) - cfg.near_value_slope * excess)
         return WaypointScore(t, proximal, value)
 
     def compute(self, features: np.ndarray) -> WaypointScore:

@@ -28,7 +28,7 @@ def _task_spec(task: str) -> TaskSpec | None:
 
 _WAYPOINT_SETTINGS = ("initial_threshold", "threshold_step_multiplier", "threshold_steps", "threshold_growth",
                       "misses_before_growth", "growth_window", "max_threshold_growth", "near_value_slope",
-                      "near_window", "near_beyond_window", "inside_value_slope", "inside_progress")
+                      "near_value_radius", "near_window", "near_beyond_window", "inside_value_slope", "inside_progress")
 """The TrainConfig fields that are WaypointRewardConfig fields of the same name."""
 
 
@@ -110,6 +110,8 @@ class TrainConfig:
     """Cap on threshold growth, as a multiple of the initial thresholds: 1 (default) turns growth off, none is the paper's unbounded rule (docs/design.md)."""
     near_value_slope: float = 5.0
     """Score a state just outside its nearest waypoint's box r(t) - slope * (box-widths outside) instead of the far value (0: Eq. 3 as written)."""
+    near_value_radius: float | None = None
+    """Give the near value only within this many box-widths of the waypoint's box, the far value beyond (none: wherever it is above the far value); not in the paper, docs/design.md."""
     near_window: int | None = None
     """Give the near value only to a waypoint at most this many past the episode's last proximal one, the far value beyond (none: every waypoint); not in the paper, docs/design.md."""
     near_beyond_window: Literal["far", "frontier"] = "far"
