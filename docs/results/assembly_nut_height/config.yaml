@@ -6,10 +6,10 @@ demos: 1
 demo: null
 demo_index: 0
 demo_seed: null
-steps: 60000
+steps: 100000
 seed: 0
 target: bound
-out: runs/assembly_nutz3_s0
+out: runs/assembly_nutz3_100k_s0
 batch_size: 256
 learning_rate: 0.0003
 gamma: 0.99
