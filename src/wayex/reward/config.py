@@ -151,13 +151,15 @@ class WaypointRewardConfig:
             raise ValueError(f"max_threshold_growth must be >= 1 (or None for no cap), got {self.max_threshold_growth}")
         if self.near_window is not None and self.near_window < 0:
             raise ValueError(f"near_window must be >= 0 (or None: every waypoint), got {self.near_window}")
-        if self.near_value_radius is not None and not (math.isfinite(self.near_value_radius)
-                                                       and self.near_value_radius >= 0.0):
-            raise ValueError(f"near_value_radius must be a finite number >= 0 (or None: no limit), got {self.near_value_radius}")
-        if self.near_value_radius is not None and self.near_value_slope == 0.0:
-            raise ValueError("near_value_radius limits the near value, and near_value_slope = 0 gives none: set both or neither")
+        radius = self.near_value_radius
+        if radius is not None and not (math.isfinite(radius) and radius >= 0.0):
+            raise ValueError(f"near_value_radius must be a finite number >= 0 (or None: no limit), got {radius}")
+        if radius is not None and self.near_value_slope == 0.0:
+            raise ValueError("near_value_radius limits the near value, and near_value_slope = 0 gives none: "
+                             "set both or neither")
         if self.near_beyond_window not in ("far", "frontier"):
-            raise ValueError(f"near_beyond_window must be 'far' or 'frontier', got {self.near_beyond_window!r}")
+            raise ValueError(f"near_beyond_window must be 'far' or 'frontier', "
+                             f"got {self.near_beyond_window!r}")
         if self.near_window is not None and self.near_value_slope == 0.0:
             raise ValueError("near_window gates the near value, and near_value_slope = 0 gives none: set both or neither")
         if self.growth_window is not None and self.growth_window < 1:
