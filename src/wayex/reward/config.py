@@ -84,8 +84,8 @@ class WaypointRewardConfig:
     at a Meta-World demo's start, 12 near its end), so a state far off the demo on one feature
     still counts as near a late waypoint. On peg-insert-side and assembly the long runs drag
     the object along the table towards the goal, 6 box-widths below the demo's lift, at a near
-    value of the demo's late waypoints. Measured at 2.5 on peg-insert-side: no drag, and slower
-    along the demo than without it (docs/design.md)."""
+    value of the demo's late waypoints. Measured at 2.5 on both tasks: no drag, and slower along
+    the demo than without it (docs/design.md)."""
 
     near_window: int | None = None
     """Not in the paper (None, the default: every waypoint). Needs ``near_value_slope`` > 0. A state
