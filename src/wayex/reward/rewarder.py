@@ -190,8 +190,11 @@ class WaypointRewarder:
                     scored = np.minimum(idx, np.maximum(np.maximum(reached, -1) + window, 0))
                 else:
                     gated_far = (reached < 0) | (idx > reached + window)
-            widths = self.thresholds[scored]
-            excess = np.maximum(np.max((np.abs(x - self.waypoints[scored]) - widths) / widths, axis=1), 0.0)
+            if scored is idx:  # measured from the nearest box, as inside it: reuse its offsets
+                near_offsets, near_widths = offsets, widths
+            else:  # frontier waypoints: measured from their own boxes
+                near_offsets, near_widths = np.abs(x - self.waypoints[scored]), self.thresholds[scored]
+            excess = np.maximum(np.max((near_offsets - near_widths) / near_widths, axis=1), 0.0)
             radius = self.config.near_value_radius
             if radius is not None:
                 gated_far = gated_far | (excess > radius)
