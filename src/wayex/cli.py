@@ -64,8 +64,9 @@ def _cmd_demo_export(args: argparse.Namespace) -> int:
     return 0
 
 
-RESUME_KEEPS = frozenset({"progress"})
-"""The only ``wayex train`` options that may change on ``--resume``: the rest come from the run's config.yaml."""
+RESUME_KEEPS = frozenset({"progress", "steps", "keep_checkpoint"})
+"""The only ``wayex train`` options that may change on ``--resume`` (``--steps N`` trains the run on
+to N steps): the rest come from the run's config.yaml."""
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
@@ -76,8 +77,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.resume is None:
         if args.task is None:
             raise WayexError("wayex train needs a task id (see `wayex tasks`), or --resume RUN_DIR to continue a run")
-        progress = {} if args.progress is not None else {"progress": TrainConfig.progress}
-        config = dataclass_from_args(TrainConfig, args, **progress)
+        unset = {name: getattr(TrainConfig, name) for name in RESUME_KEEPS if getattr(args, name) is None}
+        config = dataclass_from_args(TrainConfig, args, **unset)
         result = train(config)
     else:
         from wayex.training.run import read_config
@@ -92,7 +93,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         if given:
             options = ", ".join("--" + name.replace("_", "-") for name in given)
             raise WayexError(f"--resume continues a run with the settings of its config.yaml; drop {options}")
-        result = resume_run(args.resume, progress=args.progress)  # None (neither flag given): as the run was started
+        # None (the flag not given): as the run was started
+        result = resume_run(args.resume, progress=args.progress, steps=args.steps, keep_checkpoint=args.keep_checkpoint)
         if result.already_finished:
             print("the run had already finished: nothing to resume")
         elif result.resumed_from_step is not None:
@@ -109,6 +111,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     report = evaluate_run(args.run_dir, episodes=args.episodes, seed=args.seed, deterministic=args.deterministic)
     for name, result in report["placements"].items():
         print(f"{name:24s} success {result['success_rate']:.2f}  mean return {result['mean_return']:.1f}  "
+              f"waypoint reached: best {result['best_waypoint']}, mean {result['mean_best_waypoint']:.1f}  "
               f"({result['episodes']} episodes)")
     print(f"written: {report['path']}")
     return 0
@@ -267,8 +270,9 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
                        help="continue an interrupted run from its last checkpoint, with the settings of its config.yaml")
     add_dataclass_options(train, TrainConfig, skip={"task"})
-    # no --progress/--no-progress given: None, so that --resume keeps the run's own setting
-    train.set_defaults(func=_cmd_train, progress=None)
+    # RESUME_KEEPS not given: None, so that --resume keeps the run's own setting (and tells a
+    # --steps equal to the default from no --steps at all)
+    train.set_defaults(func=_cmd_train, **{name: None for name in RESUME_KEEPS})
 
     evaluate = sub.add_parser("eval", help="evaluate a trained run folder")
     evaluate.add_argument("run_dir", type=Path)

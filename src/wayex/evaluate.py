@@ -8,7 +8,7 @@ from typing import Any
 from wayex.io import write_json_atomic
 from wayex.tasks import get_task
 from wayex.training.evaluation import evaluate
-from wayex.training.run import load_run
+from wayex.training.run import load_run, run_rewarder
 
 
 def evaluate_run(run_dir: str | Path, *, episodes: int = 20, seed: int = 12345, deterministic: bool = False) -> dict[str, Any]:
@@ -16,7 +16,9 @@ def evaluate_run(run_dir: str | Path, *, episodes: int = 20, seed: int = 12345, 
 
     Placements: ``demo`` (the demonstration's start and goal, sigma 0), ``trained_sigma`` (the
     demo's placement with the noise knowledge expansion had reached) and ``full_distribution`` (the
-    task's own random start/goal distribution).
+    task's own random start/goal distribution). Each reports, besides the success rate, how far
+    along the demo its episodes got (``best_waypoint``, ``mean_best_waypoint``), measured with the
+    run's own waypoint boxes.
 
     :param run_dir: a folder written by ``wayex train``.
     :param episodes: episodes per placement.
@@ -34,7 +36,8 @@ def evaluate_run(run_dir: str | Path, *, episodes: int = 20, seed: int = 12345, 
     curriculum = folder / "curriculum_state.json"
     if curriculum.is_file():
         sigma = float(json.loads(curriculum.read_text())["sigma"])
-    common = dict(episodes=episodes, demo_placement=demo.placement, deterministic=deterministic, seed=seed)
+    common = dict(episodes=episodes, demo_placement=demo.placement, deterministic=deterministic, seed=seed,
+                  rewarder=run_rewarder(folder, config, demo))
     placements = {
         "demo": evaluate(model, env, placement="demo", sigma=0.0, **common).as_dict(),
         "trained_sigma": {**evaluate(model, env, placement="demo", sigma=sigma, **common).as_dict(), "sigma": sigma},

@@ -266,11 +266,16 @@ def check_task(method: MethodSpec, task: TaskSpec, config: Any) -> None:
             )
 
 
+def replay_capacity(config: Any) -> int:
+    """Rows of a run's replay buffer: ``buffer_size``, but no more than the run's budget needs."""
+    return min(config.buffer_size, config.steps)
+
+
 def algorithm_kwargs(method: MethodSpec, config: Any, algo: str) -> dict[str, Any]:
     """Constructor arguments of the method's algorithm from a :class:`~wayex.training.TrainConfig`."""
     kwargs: dict[str, Any] = dict(
         learning_rate=config.learning_rate,
-        buffer_size=min(config.buffer_size, config.steps),
+        buffer_size=replay_capacity(config),
         learning_starts=config.learning_starts,
         batch_size=config.batch_size,
         tau=config.tau,

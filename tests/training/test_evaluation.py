@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from wayex.reward import WaypointRewardConfig, WaypointRewarder
 from wayex.training.evaluation import evaluate
 
 
@@ -35,3 +36,28 @@ def test_evaluate_takes_a_policy_without_reset(point_env):
     result = evaluate(NoReset(), point_env, episodes=2, placement="demo", sigma=0.0, demo_placement=np.array([0.8, 0.0]),
                       deterministic=True, seed=0)
     assert result.success_rate == 0.0 and result.mean_length == 20.0
+
+
+def test_evaluate_measures_how_far_along_the_demo_each_episode_gets(point_env, point_demo_states):
+    rewarder = WaypointRewarder(demo_features=point_demo_states,
+                                config=WaypointRewardConfig(initial_threshold=0.02, threshold_step_multiplier=0.0))
+    before = rewarder.state_dict()
+    common = dict(placement="demo", sigma=0.0, demo_placement=np.array([0.8, 0.0]), deterministic=True, seed=0,
+                  rewarder=rewarder)
+    followed = evaluate(TowardsTheOrigin(), point_env, episodes=2, **common)
+    assert followed.best_waypoint == 8 and followed.mean_best_waypoint == 8.0  # the demo's last state, the origin
+
+    class Still:
+        def predict(self, observation, deterministic=False):
+            return np.zeros(2, dtype=np.float32), None
+
+    stayed = evaluate(Still(), point_env, episodes=2, **common)
+    assert stayed.best_waypoint == 0 and stayed.as_dict()["mean_best_waypoint"] == 0.0  # never left the start's box
+    for key, value in before.items():  # measuring grows no threshold and counts no miss
+        np.testing.assert_array_equal(rewarder.state_dict()[key], value)
+
+
+def test_evaluate_without_a_rewarder_reports_no_waypoint(point_env):
+    result = evaluate(TowardsTheOrigin(), point_env, episodes=1, placement="demo", sigma=0.0,
+                      demo_placement=np.array([0.8, 0.0]), deterministic=True, seed=0)
+    assert result.best_waypoint == -1 and result.mean_best_waypoint == -1.0

@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+import yaml
+from stable_baselines3.common.save_util import load_from_pkl
 
 from wayex.cli import main
 from wayex.demo import load_demos, save_demos
@@ -24,7 +26,7 @@ from wayex.tasks.base import TaskEnv
 from wayex.training import TrainConfig, resume_run, train
 from wayex.training.callbacks import CheckpointCallback, EvaluationCallback
 from wayex.training.checkpoint import (
-    CHECKPOINT_DIR, MANIFEST_FILE, PARTIAL_PREFIX, PREVIOUS_DIR, capture_rng, find_checkpoint, recover_partial,
+    BUFFER_FILE, CHECKPOINT_DIR, MANIFEST_FILE, PARTIAL_PREFIX, PREVIOUS_DIR, capture_rng, find_checkpoint, recover_partial,
     restore_rng, write_checkpoint,
 )
 
@@ -147,8 +149,10 @@ def test_a_run_killed_with_sigkill_resumes_to_the_same_steps_and_a_continuous_ev
     # a finished run is reported, not trained again
     assert main(["train", "--resume", str(out)]) == 0
     assert resume_run(out).already_finished
-    assert main(["train", "--resume", str(out), "--steps", "5"]) == 2  # settings come from config.yaml
+    assert main(["train", "--resume", str(out), "--seed", "5"]) == 2  # settings come from config.yaml
     assert main(["train", "pick-and-place", "--resume", str(out)]) == 2
+    with pytest.raises(RunFolderError, match="--keep-checkpoint"):  # finished, and its checkpoint is gone
+        resume_run(out, steps=1200)
 
 
 @pytest.mark.integration
@@ -364,10 +368,53 @@ def test_train_resume_keeps_the_runs_progress_setting_unless_a_flag_is_given(tmp
         already_finished, resumed_from_step, run_dir = True, None, tmp_path
         evaluations = [{"success_demo": 1.0, "sigma": 0.0, "success_sigma": 1.0}]
 
-    monkeypatch.setattr(wayex.training, "resume_run", lambda folder, progress: calls.append(progress) or Result())
+    monkeypatch.setattr(wayex.training, "resume_run",
+                        lambda folder, progress, steps, keep_checkpoint: calls.append(progress) or Result())
     monkeypatch.setattr(wayex.training, "train", lambda config: calls.append(config.progress) or Result())
     assert main(["train", "--resume", str(tmp_path)]) == 0
     assert main(["train", "--resume", str(tmp_path), "--progress"]) == 0
     assert main(["train", "door-open"]) == 0
     assert main(["train", "door-open", "--no-progress"]) == 0
     assert calls == [None, True, True, False]
+
+
+@pytest.mark.integration
+def test_a_finished_run_that_kept_its_checkpoint_trains_on_to_a_larger_budget(tmp_path):
+    out = tmp_path / "run"
+    train(TrainConfig(out=str(out), steps=400, seed=1, keep_checkpoint=True, **TINY))
+    checkpoint = find_checkpoint(out)
+    assert checkpoint is not None and checkpoint.timesteps == 400  # the finished run's own state
+    first_buffer = load_from_pkl(checkpoint.path / BUFFER_FILE)
+    assert first_buffer.buffer_size == 400 and first_buffer.full  # min(buffer_size, steps) rows
+    assert resume_run(out).already_finished  # without --steps nothing changes
+
+    assert main(["train", "--resume", str(out), "--steps", "300"]) == 2  # not above the 400 steps trained
+    assert main(["train", "--resume", str(out), "--steps", "0"]) == 2
+    assert main(["train", "--resume", str(out), "--steps", "300", "--no-keep-checkpoint"]) == 2
+    assert yaml.safe_load((out / "config.yaml").read_text())["keep_checkpoint"] is True  # a refused resume changes nothing
+    assert main(["train", "--resume", str(out), "--steps", "600", *TINY_ARGS[-1:]]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["timesteps"] == 600 and summary["interrupted"] is False and summary["resumed_from_step"] == 400
+    assert [r["timesteps"] for r in _rows(out)] == [0, 200, 400, 600]
+    assert TrainConfig.from_dict(yaml.safe_load((out / "config.yaml").read_text())).steps == 600
+
+    from wayex.algorithms import WayExSAC
+
+    # one update per step after learning_starts across the extension: the buffer and counters came back
+    assert WayExSAC.load(out / "model.zip", device="cpu")._n_updates == 600 - 160
+    assert find_checkpoint(out).timesteps == 600  # still kept: it can be extended again
+    # the buffer, built for 400 steps, grew to hold all 600: the first transitions were not overwritten
+    grown = load_from_pkl(find_checkpoint(out).path / BUFFER_FILE)
+    assert grown.buffer_size == 600 and grown.size() == 600
+    np.testing.assert_array_equal(grown.observations[:400], first_buffer.observations)
+
+
+@pytest.mark.integration
+def test_an_interrupted_run_can_be_given_a_larger_budget_and_lose_its_checkpoint_at_the_end(tmp_path):
+    out = tmp_path / "run"
+    train(TrainConfig(out=str(out), steps=400, seed=1, keep_checkpoint=True, **TINY))
+    summary = json.loads((out / "summary.json").read_text())
+    (out / "summary.json").write_text(json.dumps({**summary, "interrupted": True}))  # as a Ctrl-C at step 400 leaves it
+    result = resume_run(out, steps=600, keep_checkpoint=False)
+    assert result.resumed_from_step == 400 and [r["timesteps"] for r in _rows(out)] == [0, 200, 400, 600]
+    assert find_checkpoint(out) is None  # --no-keep-checkpoint given on the resume

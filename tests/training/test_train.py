@@ -30,7 +30,10 @@ def test_run_folder_has_every_output(wayex_run):
             "evaluations.csv", "learning_curve.png", "summary.json", "tb"} <= names
     rows = list(csv.DictReader(open(wayex_run.run_dir / "evaluations.csv")))
     assert [int(r["timesteps"]) for r in rows] == [0, 150, 300]
-    assert set(rows[0]) == {"timesteps", "success_demo", "success_sigma", "mean_return", "sigma", "best_waypoint", "wall_time"}
+    assert set(rows[0]) == {"timesteps", "success_demo", "success_sigma", "mean_return", "sigma", "best_waypoint",
+                            "eval_best_waypoint", "eval_mean_best_waypoint", "wall_time"}
+    for row in rows:  # an episode starts at the demo's start, in waypoint 0's box
+        assert int(row["eval_best_waypoint"]) >= 0 and 0 <= float(row["eval_mean_best_waypoint"]) <= int(row["eval_best_waypoint"])
     config = yaml.safe_load((wayex_run.run_dir / "config.yaml").read_text())
     assert config["target"] == "bound" and config["batch_size"] == 32 and config["net_arch"] == [32, 32]
 

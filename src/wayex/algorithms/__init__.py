@@ -2,6 +2,7 @@
 baselines that need more than SB3 gives (MCAC's target and buffer, AWAC)."""
 
 from wayex.algorithms.awac import AWAC, awac_weights
+from wayex.algorithms.buffer_growth import grow_replay_buffer
 from wayex.algorithms.buffers import WaypointReplayBuffer, WaypointReplayBufferSamples
 from wayex.algorithms.demo_transitions import add_demonstrations
 from wayex.algorithms.mcac import MCACSAC, MCReturnReplayBuffer, MCReturnReplayBufferSamples, mcac_target
@@ -31,6 +32,7 @@ __all__ = [
     "WaypointReplayBufferSamples",
     "add_demonstrations",
     "awac_weights",
+    "grow_replay_buffer",
     "mcac_target",
     "waypoint_floor",
     "wayex_target",

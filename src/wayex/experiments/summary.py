@@ -108,7 +108,8 @@ def write_summary(root: Path, spec: SweepSpec, cells: Sequence[Cell], outcomes: 
         evaluations = cell.run_dir / "evaluations.csv"
         rows = read_evaluations(evaluations) if evaluations.is_file() else []
         for row in rows:
-            numbers = {key: (int(row[key]) if key in ("timesteps", "best_waypoint") else row[key]) for key in EVAL_COLUMNS}
+            # a run written before a column existed leaves it empty
+            numbers = {key: (int(row[key]) if key in ("timesteps", "best_waypoint") else row.get(key, "")) for key in EVAL_COLUMNS}
             writer.writerow({**common, "epoch": row["timesteps"] / EPOCH_STEPS, **numbers})
         if not rows:
             writer.writerow({**common, "epoch": "", **{key: "" for key in EVAL_COLUMNS}})

@@ -14,12 +14,19 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from wayex.curriculum import SigmaSchedule
+from wayex.reward import WaypointRewarder
 from wayex.io import write_text_atomic
 from wayex.tasks.base import TaskEnv
 from wayex.training.evaluation import evaluate
 from wayex.training.plots import plot_learning_curve
 
-EVAL_COLUMNS = ("timesteps", "success_demo", "success_sigma", "mean_return", "sigma", "best_waypoint", "wall_time")
+EVAL_COLUMNS = (
+    "timesteps", "success_demo", "success_sigma", "mean_return", "sigma", "best_waypoint",
+    "eval_best_waypoint", "eval_mean_best_waypoint", "wall_time",
+)
+"""``evaluations.csv``'s columns. ``best_waypoint``: the highest waypoint box a training episode has
+entered so far; ``eval_best_waypoint`` / ``eval_mean_best_waypoint``: the highest one this
+evaluation's episodes at the demo's start/goal entered, and its mean over them (-1: none)."""
 
 
 class EvaluationCallback(BaseCallback):
@@ -38,6 +45,8 @@ class EvaluationCallback(BaseCallback):
     :param title: plot title.
     :param on_evaluation: called after each evaluation (saves the model and the rewarder state).
     :param policy: what to evaluate in place of the model (a HER model wrapped to read flat observations).
+    :param rewarder: whose boxes measure how far along the demo the evaluation episodes get
+        (``eval_best_waypoint``); None leaves those columns at -1.
     """
 
     def __init__(
@@ -54,8 +63,10 @@ class EvaluationCallback(BaseCallback):
         title: str,
         on_evaluation: Any = None,
         policy: Any = None,
+        rewarder: WaypointRewarder | None = None,
     ) -> None:
         super().__init__()
+        self.rewarder = rewarder
         self.eval_policy = policy
         self.eval_env = eval_env
         self.run_dir = run_dir
@@ -123,7 +134,8 @@ class EvaluationCallback(BaseCallback):
         self._last_eval_step = self.num_timesteps
         sigma = self.schedule.sigma if self.schedule is not None else 0.0
         common = dict(episodes=self.episodes, demo_placement=self.demo_placement, deterministic=self.deterministic)
-        at_demo = evaluate(self.eval_policy or self.model, self.eval_env, placement="demo", sigma=0.0, seed=self.seed, **common)
+        at_demo = evaluate(self.eval_policy or self.model, self.eval_env, placement="demo", sigma=0.0, seed=self.seed,
+                           rewarder=self.rewarder, **common)
         at_sigma = (
             evaluate(self.eval_policy or self.model, self.eval_env, placement="demo", sigma=sigma, seed=self.seed + 100_000, **common)
             if sigma > 0
@@ -136,6 +148,8 @@ class EvaluationCallback(BaseCallback):
             "mean_return": at_demo.mean_return,
             "sigma": sigma,
             "best_waypoint": self.best_waypoint,
+            "eval_best_waypoint": at_demo.best_waypoint,
+            "eval_mean_best_waypoint": round(at_demo.mean_best_waypoint, 2),
             "wall_time": round(self._elapsed_before + time.time() - self._start, 2),
         }
         self.rows.append(row)

@@ -137,7 +137,9 @@ class TrainConfig:
     eval_episodes: int = 10
     """Episodes per evaluation and placement (demo start/goal, current sigma)."""
     checkpoint_freq: int | None = None
-    """Write a resumable checkpoint (model, replay buffer, rewarder, curriculum, RNG) every this many env steps (none: after every evaluation; 0: only on Ctrl-C). Removed when the run finishes."""
+    """Write a resumable checkpoint (model, replay buffer, rewarder, curriculum, RNG) every this many env steps (none: after every evaluation; 0: only on Ctrl-C). Removed when the run finishes, unless --keep-checkpoint."""
+    keep_checkpoint: bool = False
+    """Keep a checkpoint of the finished run (its replay buffer: tens to hundreds of MB) so that `wayex train --resume RUN --steps N` can train it on to N steps."""
     eval_deterministic: bool = False
     """Evaluate the mean action. Off by default: from the demo's fixed start the deterministic policy gives the same episode every time, so its success rate is 0 or 1."""
     device: str = "auto"

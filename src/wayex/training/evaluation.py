@@ -7,17 +7,25 @@ from typing import Any
 
 import numpy as np
 
+from wayex.reward import WaypointRewarder
 from wayex.tasks.base import PlacementMode, TaskEnv
 
 
 @dataclass(frozen=True)
 class EvalResult:
-    """What one evaluation measured."""
+    """What one evaluation measured.
+
+    ``best_waypoint`` and ``mean_best_waypoint`` say how far along the demo the evaluated policy
+    got: the highest waypoint whose box (Eq. 2) a state of an episode was in, the highest over the
+    episodes and its mean over them (-1: no box entered; both -1 without a rewarder).
+    """
 
     success_rate: float
     mean_return: float
     mean_length: float
     episodes: int
+    best_waypoint: int = -1
+    mean_best_waypoint: float = -1.0
 
     def as_dict(self) -> dict[str, float]:
         return {
@@ -25,7 +33,25 @@ class EvalResult:
             "mean_return": self.mean_return,
             "mean_length": self.mean_length,
             "episodes": self.episodes,
+            "best_waypoint": self.best_waypoint,
+            "mean_best_waypoint": self.mean_best_waypoint,
         }
+
+
+def highest_entered_waypoint(rewarder: WaypointRewarder, features: np.ndarray) -> int:
+    """The highest waypoint whose box one of the states is in (-1: none), without side effects.
+
+    >>> from wayex.reward import WaypointRewardConfig
+    >>> rewarder = WaypointRewarder(demo_features=np.array([[0.0], [0.1], [0.2]]),
+    ...                             config=WaypointRewardConfig(initial_threshold=0.02, threshold_step_multiplier=0))
+    >>> highest_entered_waypoint(rewarder, np.array([[0.01], [0.11], [0.16]]))
+    1
+
+    :param rewarder: the rewarder whose boxes count (its thresholds as they are now).
+    :param features: shape (N, K), one row per state, unscaled.
+    """
+    entered = [s.index for s in rewarder.score(np.asarray(features, dtype=np.float64)) if s.proximal]
+    return max(entered, default=-1)
 
 
 def evaluate(
@@ -38,6 +64,7 @@ def evaluate(
     demo_placement: np.ndarray | None,
     deterministic: bool,
     seed: int,
+    rewarder: WaypointRewarder | None = None,
 ) -> EvalResult:
     """Run ``episodes`` episodes of ``model`` in ``env`` and count successes.
 
@@ -50,18 +77,23 @@ def evaluate(
     :param demo_placement: the demo's placement (needed for ``demo``).
     :param deterministic: use the mean action.
     :param seed: placement seed of the first episode (episode i uses ``seed + i``).
+    :param rewarder: with one, each episode's states are scored (:meth:`~WaypointRewarder.score`,
+        no threshold grows) for the result's ``best_waypoint`` and ``mean_best_waypoint``.
     """
     env.set_placement(placement, demo_placement)
     env.set_sigma(sigma)
-    successes, returns, lengths = [], [], []
+    successes, returns, lengths, reached = [], [], [], []
     for i in range(episodes):
         obs, _ = env.reset(seed=seed + i)
         if callable(getattr(model, "reset", None)):  # a policy that keeps episode state (WaypointObservationPolicy)
             model.reset()
+        states = [env.features(obs)] if rewarder is not None else []
         total, steps, success = 0.0, 0, False
         while True:
             action, _ = model.predict(obs, deterministic=deterministic)
             obs, reward, terminated, truncated, info = env.step(action)
+            if rewarder is not None:
+                states.append(env.features(obs))
             total += float(reward)
             steps += 1
             if terminated or truncated:
@@ -70,4 +102,9 @@ def evaluate(
         successes.append(success)
         returns.append(total)
         lengths.append(steps)
-    return EvalResult(float(np.mean(successes)), float(np.mean(returns)), float(np.mean(lengths)), episodes)
+        if rewarder is not None:
+            reached.append(highest_entered_waypoint(rewarder, np.stack(states)))
+    return EvalResult(
+        float(np.mean(successes)), float(np.mean(returns)), float(np.mean(lengths)), episodes,
+        best_waypoint=max(reached, default=-1), mean_best_waypoint=float(np.mean(reached)) if reached else -1.0,
+    )

@@ -19,13 +19,16 @@ from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
+from wayex.algorithms.buffer_growth import grow_replay_buffer
 from wayex.algorithms.demo_transitions import check_demonstrations
 from wayex.curriculum import ExpansionConfig, KnowledgeExpansionCallback, SigmaSchedule
 from wayex.demo import Demonstration, load_demos, save_demos
-from wayex.errors import DemoError, RunFolderError
+from wayex.errors import ConfigError, DemoError, RunFolderError
 from wayex.experts import record_demos
 from wayex.io import atomic_path, write_bytes_atomic, write_json_atomic, write_yaml_atomic
-from wayex.methods import FlatObservationPolicy, build_model, check_task, get_method, training_class, wrap_env
+from wayex.methods import (
+    FlatObservationPolicy, build_model, check_task, get_method, replay_capacity, training_class, wrap_env,
+)
 from wayex.reward import WaypointRewarder
 from wayex.tasks import get_task
 from wayex.wrappers import WaypointObservationPolicy
@@ -165,22 +168,38 @@ def train(config: TrainConfig) -> RunResult:
     return _run(config, check_run_dir(config), resume=False)
 
 
-def resume_run(run_dir: str | Path, *, progress: bool | None = None) -> RunResult:
+def resume_run(
+    run_dir: str | Path, *, progress: bool | None = None, steps: int | None = None, keep_checkpoint: bool | None = None,
+) -> RunResult:
     """Continue an interrupted run from its last complete checkpoint, with the settings of its ``config.yaml``.
 
     A run killed before its first checkpoint starts again from step 0 in the same folder. A run
     that already finished is not trained again: its result comes back with
-    ``already_finished=True``. What a resume restores, exactly or not, is listed in
-    ``docs/design.md`` ("What resume restores").
+    ``already_finished=True``. With ``steps``, the run's budget becomes ``steps`` (written to its
+    ``config.yaml``) and it trains on to it from its last checkpoint: an interrupted run, or a
+    finished one trained with ``keep_checkpoint``. What a resume restores, exactly or not, is
+    listed in ``docs/design.md`` ("What resume restores").
 
     :param run_dir: the run folder.
     :param progress: show the progress bar (None: as the run's config says).
-    :raises RunFolderError: if the folder holds no wayex run.
+    :param steps: the new budget in env steps (None: the run's own), more than the checkpoint's step count.
+    :param keep_checkpoint: keep a checkpoint when the run finishes (None: as the run's config says).
+    :raises RunFolderError: if the folder holds no wayex run, or ``steps`` asks for what its
+        checkpoints cannot give.
     """
     folder = Path(run_dir)
     config = read_config(folder)
     if progress is not None:
         config = dataclasses.replace(config, progress=progress)
+    changed = config
+    if steps is not None and steps != config.steps:
+        _check_extension(folder, config, steps)
+        changed = dataclasses.replace(changed, steps=steps)
+    if keep_checkpoint is not None:
+        changed = dataclasses.replace(changed, keep_checkpoint=keep_checkpoint)
+    if changed != config:  # saved before training, so that a run interrupted now resumes with them
+        write_yaml_atomic(folder / CONFIG_FILE, changed.to_dict())
+        config = changed
     if is_finished(folder, config):
         summary = read_summary(folder)
         return RunResult(
@@ -188,6 +207,22 @@ def resume_run(run_dir: str | Path, *, progress: bool | None = None) -> RunResul
             evaluations=read_evaluations(folder / EVALUATIONS_FILE), already_finished=True,
         )
     return _run(config, folder, resume=True)
+
+
+def _check_extension(folder: Path, config: TrainConfig, steps: int) -> None:
+    """Refuse a new budget ``steps`` that the run folder's checkpoint cannot train on to."""
+    if steps < 1:
+        raise ConfigError(f"--steps must be >= 1, got {steps}")
+    recover_partial(folder)
+    checkpoint = find_checkpoint(folder)
+    if checkpoint is None and is_finished(folder, config):
+        raise RunFolderError(
+            f"{str(folder)!r} finished its {config.steps} steps and its checkpoint was removed, so it cannot train on; "
+            "train with --keep-checkpoint to be able to extend a finished run"
+        )
+    reached = checkpoint.timesteps if checkpoint is not None else 0
+    if steps <= reached:
+        raise RunFolderError(f"--steps {steps}: {str(folder)!r} has already trained {reached} steps; give a budget above that")
 
 
 def read_config(run_dir: str | Path) -> TrainConfig:
@@ -355,6 +390,8 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
         seed=config.seed * 1_000_003 + 17,
         title=f"{config.run_name}",
         on_evaluation=lambda: (_save_model(model, run_dir / MODEL_FILE), _save_state(run_dir, rewarder, schedule)),
+        # a method without waypoints is measured against the demo's boxes as they start (none grows)
+        rewarder=rewarder if rewarder is not None else build_rewarder(config, demo),
     )
     progress = ProgressCallback(config.steps, schedule, enabled=config.progress)
     task_env = train_env.unwrapped
@@ -417,9 +454,13 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
         "wall_time_s": last.get("wall_time"),
         "resumed_from_step": checkpoint.timesteps if checkpoint is not None else None,
     }
+    if not interrupted and config.keep_checkpoint:
+        # after learn() the model, its buffer and its step count agree, as at a rollout's start;
+        # written before the summary, so a run killed in between resumes from it and only finishes
+        save_checkpoint()
     write_json_atomic(run_dir / SUMMARY_FILE, summary)
-    if not interrupted:
-        remove_checkpoints(run_dir)  # it holds the replay buffer; a finished run is never resumed
+    if not interrupted and not config.keep_checkpoint:
+        remove_checkpoints(run_dir)  # it holds the replay buffer; only --keep-checkpoint lets a finished run go on
     if interrupted:
         raise KeyboardInterrupt(
             f"training interrupted at step {timesteps}; resume with `wayex train --resume {run_dir}`"
@@ -443,6 +484,10 @@ def _load_checkpoint(
     # restore_rng puts back, so the first episode after a resume draws from the restored ones
     vec_env._reset_seeds()
     model.load_replay_buffer(checkpoint.path / ckpt.BUFFER_FILE, truncate_last_traj=True)
+    capacity = replay_capacity(config)
+    if capacity > model.replay_buffer.buffer_size:  # trained on past the budget it was built for
+        grow_replay_buffer(model.replay_buffer, capacity)
+        model.buffer_size = capacity
     model.tensorboard_log = str(run_dir / "tb")  # the folder may have moved since
     if rewarder is not None:
         if not checkpoint.has(ckpt.REWARDER_FILE):
@@ -493,15 +538,28 @@ def load_run(run_dir: str | Path) -> tuple[TrainConfig, Any, Demonstration]:
     else:
         model = cls.load(folder / MODEL_FILE, device="cpu")
     if config.observe_waypoints:
-        rewarder = build_rewarder(config, demo)
-        if (folder / REWARDER_FILE).is_file():
-            _restore_rewarder(rewarder, folder / REWARDER_FILE)
+        rewarder = run_rewarder(folder, config, demo)
         # every task's features are a pure function of the observation: the env can go at once
         entry = get_task(config.task)
         env = entry.make_env(seed=config.seed)
         model = eval_policy(model, method, entry.spec, config, rewarder, env)
         env.close()
     return config, model, demo
+
+
+def run_rewarder(run_dir: str | Path, config: TrainConfig, demo: Demonstration) -> WaypointRewarder:
+    """The waypoint rewarder of a run folder, with the thresholds it trained to (as it was built,
+    for a method without waypoints, which writes no rewarder state).
+
+    :param run_dir: the run folder.
+    :param config: its config.
+    :param demo: its demonstration (the first of :func:`load_run`'s).
+    """
+    rewarder = build_rewarder(config, demo)
+    state = Path(run_dir) / REWARDER_FILE
+    if state.is_file():
+        _restore_rewarder(rewarder, state)
+    return rewarder
 
 
 def read_summary(run_dir: str | Path) -> dict[str, Any]:
