@@ -311,8 +311,9 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--out", type=Path, default=None, help="PNG to write (default: <path>/success_<x>.png)")
     plot.add_argument("--x", choices=["steps", "epochs"], default="steps", help="env steps, or epochs of 40,000 steps (the paper)")
     plot.add_argument("--band", choices=["std", "sem"], default="std", help="shaded band over seeds: std (the paper) or standard error")
-    plot.add_argument("--metric", choices=["success_demo", "success_sigma"], default="success_demo",
-                      help="success at the demo's start/goal, or at the current sigma")
+    plot.add_argument("--metric", choices=["success_demo", "success_sigma", "demo_progress"], default="success_demo",
+                      help="success at the demo's start/goal or at the current sigma, or demo_progress: the fraction "
+                           "of the demo the evaluation episodes reached")
     plot.set_defaults(func=_cmd_plot)
 
     report = sub.add_parser("report", help="Markdown report of a sweep: figures, final success, steps to 80 %%, IQM")

@@ -105,3 +105,27 @@ def test_the_bootstrap_resamples_runs_within_each_task():
     estimates, how = iqm_intervals({"a": np.full((4, 2), 0.3)}, reps=50)
     np.testing.assert_allclose(estimates["a"], (0.3, 0.3, 0.3))
     assert "bootstrap" in how
+
+
+def test_demo_progress_is_the_evaluation_reach_over_the_demo_and_averages_demos_of_any_length(tmp_path):
+    from wayex.demo import Demonstration, save_demos
+
+    for seed, length, reached in ((0, 11, 5.0), (1, 21, 20.0)):
+        folder = make_run(tmp_path, "door-open", "wayex", seed, [(0, 0.0), (100, 0.0)], label="ours")
+        rows = list(csv.DictReader(open(folder / "evaluations.csv")))
+        with open(folder / "evaluations.csv", "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=EVAL_COLUMNS)
+            writer.writeheader()
+            for row in rows:
+                writer.writerow({**row, "eval_best_waypoint": int(reached), "eval_mean_best_waypoint": reached})
+        save_demos(folder / "demo.npz", [Demonstration.from_states(np.zeros((length, 7)), task="door-open")])
+    old = make_run(tmp_path, "door-open", "sac-sparse", 0, [(0, 0.0), (100, 0.0)], label="old")  # before the columns
+    save_demos(old / "demo.npz", [Demonstration.from_states(np.zeros((5, 7)), task="door-open")])
+
+    runs = {(r.label, r.seed): r for r in collect_runs(tmp_path)}
+    assert [row["demo_progress"] for row in runs["ours", 0].rows] == [0.5, 0.5]  # waypoint 5 of 0..10
+    assert [row["demo_progress"] for row in runs["ours", 1].rows] == [1.0, 1.0]  # the last of 0..20
+    assert all(np.isnan(row["demo_progress"]) for row in runs["old", 0].rows)
+    _, mean, _, _ = mean_curve([runs["ours", 0], runs["ours", 1]], metric="demo_progress")
+    np.testing.assert_allclose(mean, [0.75, 0.75])
+    assert plot_success(tmp_path, out=tmp_path / "progress.png", metric="demo_progress").is_file()

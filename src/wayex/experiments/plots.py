@@ -25,7 +25,15 @@ from wayex.io import atomic_path
 
 Band = Literal["std", "sem"]
 XAxis = Literal["steps", "epochs"]
-METRICS = ("success_demo", "success_sigma")
+METRICS = ("success_demo", "success_sigma", "demo_progress")
+"""What ``wayex plot`` can draw: success at the demo's start/goal or at the current sigma, or how far
+along the demo the evaluation episodes got (``demo_progress``: their mean best waypoint over the
+demo's last index)."""
+_Y_LABELS = {
+    "success_demo": "success rate (demo start/goal)",
+    "success_sigma": "success rate (current sigma)",
+    "demo_progress": "fraction of the demo reached (evaluation)",
+}
 
 
 @dataclass(frozen=True)
@@ -116,7 +124,7 @@ def curves(runs: Sequence[RunRecord], *, metric: str = "success_demo", band: Ban
     """One :class:`Curve` per task and method label.
 
     :param runs: run records (``collect_runs``).
-    :param metric: ``success_demo`` (at the demo's start/goal) or ``success_sigma``.
+    :param metric: one of :data:`METRICS`.
     :param band: ``std`` or ``sem``.
     """
     if metric not in METRICS:
@@ -151,7 +159,7 @@ def plot_success(
     :param out: the PNG to write (atomically; default ``<path>/success_<x>.png``).
     :param x: ``steps`` (env steps) or ``epochs`` (of 40,000 steps, the paper's axis).
     :param band: the shaded band: ``std`` over seeds (the paper) or ``sem``.
-    :param metric: ``success_demo`` or ``success_sigma``.
+    :param metric: one of :data:`METRICS`.
     :param title: the figure's title (default: the folder's name).
     :return: the written file.
     :raises WayexError: if no run there has evaluated yet.
@@ -184,7 +192,7 @@ def plot_success(
                             color=colors[curve.label], alpha=0.2, linewidth=0)
         ax.set_title(task)
         ax.set_xlabel("epochs (40,000 env steps)" if x == "epochs" else "environment steps")
-        ax.set_ylabel("success rate" + (" (demo start/goal)" if metric == "success_demo" else " (current sigma)"))
+        ax.set_ylabel(_Y_LABELS[metric])
         ax.set_ylim(-0.03, 1.03)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper left")

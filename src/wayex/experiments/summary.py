@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -78,9 +79,23 @@ def collect_runs(path: str | Path) -> list[RunRecord]:
         if not rows:
             continue
         label = str(config.extra.get("label") or config.run_name.split("__")[1])
+        _add_demo_progress(rows, folder)
         records.append(RunRecord(folder=folder, task=config.task, method=config.method, label=label, seed=config.seed,
                                  rows=rows, finished=is_finished(folder, config), steps=config.steps))
     return records
+
+
+def _add_demo_progress(rows: list[dict[str, float]], folder: Path) -> None:
+    """Add ``demo_progress`` to each row: the evaluation episodes' mean best waypoint as a fraction
+    of the demo (0: its start, 1: its last state), so that seeds with demos of different lengths
+    average; NaN where the row predates the column or the folder has no demo."""
+    from wayex.demo import load_demos
+
+    demo_file = folder / "demo.npz"
+    last = load_demos(demo_file)[0].num_states - 1 if demo_file.is_file() else 0
+    for row in rows:
+        reached = row.get("eval_mean_best_waypoint", math.nan)
+        row["demo_progress"] = max(reached, 0.0) / last if last > 0 and not math.isnan(reached) else math.nan
 
 
 def _format(value: Any) -> Any:
