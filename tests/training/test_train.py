@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import csv
+import json
 
 import numpy as np
 import pytest
@@ -34,6 +35,8 @@ def test_run_folder_has_every_output(wayex_run):
                             "eval_best_waypoint", "eval_mean_best_waypoint", "wall_time"}
     for row in rows:  # an episode starts at the demo's start, in waypoint 0's box
         assert int(row["eval_best_waypoint"]) >= 0 and 0 <= float(row["eval_mean_best_waypoint"]) <= int(row["eval_best_waypoint"])
+    summary = json.loads((wayex_run.run_dir / "summary.json").read_text())
+    assert summary["final_eval_best_waypoint"] == int(rows[-1]["eval_best_waypoint"])
     config = yaml.safe_load((wayex_run.run_dir / "config.yaml").read_text())
     assert config["target"] == "bound" and config["batch_size"] == 32 and config["net_arch"] == [32, 32]
 

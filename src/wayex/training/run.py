@@ -450,6 +450,8 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
         "steps_to_80pct_demo": steps_to_success(evaluations, 0.8),
         "final_sigma": schedule.sigma if schedule else 0.0,
         "best_waypoint": evaluation.best_waypoint,
+        "final_eval_best_waypoint": last.get("eval_best_waypoint"),
+        "final_eval_mean_best_waypoint": last.get("eval_mean_best_waypoint"),
         "num_waypoints": demo.num_states,
         "wall_time_s": last.get("wall_time"),
         "resumed_from_step": checkpoint.timesteps if checkpoint is not None else None,
