@@ -14,8 +14,8 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from wayex.curriculum import SigmaSchedule
-from wayex.reward import WaypointRewarder
 from wayex.io import write_text_atomic
+from wayex.reward import WaypointRewarder
 from wayex.tasks.base import TaskEnv
 from wayex.training.evaluation import evaluate
 from wayex.training.plots import plot_learning_curve
