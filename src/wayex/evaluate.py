@@ -11,7 +11,9 @@ from wayex.training.evaluation import evaluate
 from wayex.training.run import load_run, run_rewarder
 
 
-def evaluate_run(run_dir: str | Path, *, episodes: int = 20, seed: int = 12345, deterministic: bool = False) -> dict[str, Any]:
+def evaluate_run(
+    run_dir: str | Path, *, episodes: int = 20, seed: int = 12345, deterministic: bool = False, best: bool = False,
+) -> dict[str, Any]:
     """Success rate of a trained policy from three placements; writes ``eval_<...>.json`` in the run folder.
 
     Placements: ``demo`` (the demonstration's start and goal, sigma 0), ``trained_sigma`` (the
@@ -24,27 +26,29 @@ def evaluate_run(run_dir: str | Path, *, episodes: int = 20, seed: int = 12345, 
     :param episodes: episodes per placement.
     :param seed: placement seed of the first episode.
     :param deterministic: use the mean action.
+    :param best: evaluate the best policy the run's evaluations saw (``best_model.zip``), not the last.
     """
     import json
 
     if episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
     folder = Path(run_dir)
-    config, model, demo = load_run(folder)
+    config, model, demo = load_run(folder, best=best)
     env = get_task(config.task).make_env(seed=seed)
     sigma = 0.0
     curriculum = folder / "curriculum_state.json"
     if curriculum.is_file():
         sigma = float(json.loads(curriculum.read_text())["sigma"])
     common = dict(episodes=episodes, demo_placement=demo.placement, deterministic=deterministic, seed=seed,
-                  rewarder=run_rewarder(folder, config, demo))
+                  rewarder=run_rewarder(folder, config, demo, best=best))
     placements = {
         "demo": evaluate(model, env, placement="demo", sigma=0.0, **common).as_dict(),
         "trained_sigma": {**evaluate(model, env, placement="demo", sigma=sigma, **common).as_dict(), "sigma": sigma},
         "full_distribution": evaluate(model, env, placement="uniform", sigma=0.0, **common).as_dict(),
     }
     env.close()
-    path = folder / f"eval_seed{seed}_n{episodes}{'_det' if deterministic else ''}.json"
-    report = {"run_dir": str(folder), "task": config.task, "deterministic": deterministic, "placements": placements}
+    path = folder / f"eval_seed{seed}_n{episodes}{'_det' if deterministic else ''}{'_best' if best else ''}.json"
+    report = {"run_dir": str(folder), "task": config.task, "deterministic": deterministic, "best": best,
+              "placements": placements}
     write_json_atomic(path, report)
     return {**report, "path": str(path)}

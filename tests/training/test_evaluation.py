@@ -61,3 +61,15 @@ def test_evaluate_without_a_rewarder_reports_no_waypoint(point_env):
     result = evaluate(TowardsTheOrigin(), point_env, episodes=1, placement="demo", sigma=0.0,
                       demo_placement=np.array([0.8, 0.0]), deterministic=True, seed=0)
     assert result.best_waypoint == -1 and result.mean_best_waypoint == -1.0
+
+
+def test_rows_rank_by_success_then_by_how_far_along_the_demo_they_got():
+    from wayex.training.callbacks import evaluation_rank
+
+    rows = [
+        {"success_demo": 0.0, "eval_mean_best_waypoint": 40.0},
+        {"success_demo": 0.0, "eval_mean_best_waypoint": 55.5},
+        {"success_demo": 0.1, "eval_mean_best_waypoint": 20.0},
+        {"success_demo": 0.1, "eval_mean_best_waypoint": float("nan")},  # a row from before the column
+    ]
+    assert sorted(range(4), key=lambda i: evaluation_rank(rows[i])) == [0, 1, 3, 2]

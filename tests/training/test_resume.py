@@ -139,6 +139,8 @@ def test_a_run_killed_with_sigkill_resumes_to_the_same_steps_and_a_continuous_ev
     assert [r["timesteps"] for r in rows] == [0, 200, 400, 600, 800, 1000]
     assert all(a["wall_time"] <= b["wall_time"] for a, b in zip(rows, rows[1:]))  # wall time goes on across the kill
     assert not (out / CHECKPOINT_DIR).exists()  # a finished run keeps no replay buffer
+    best = json.loads((out / "best.json").read_text())  # the best policy belongs to an evaluation that was kept
+    assert best["timesteps"] in [r["timesteps"] for r in rows] and (out / "best_model.zip").is_file()
 
     from wayex.algorithms import WayExSAC
 
@@ -418,3 +420,19 @@ def test_an_interrupted_run_can_be_given_a_larger_budget_and_lose_its_checkpoint
     result = resume_run(out, steps=600, keep_checkpoint=False)
     assert result.resumed_from_step == 400 and [r["timesteps"] for r in _rows(out)] == [0, 200, 400, 600]
     assert find_checkpoint(out) is None  # --no-keep-checkpoint given on the resume
+
+
+def test_best_files_from_an_evaluation_the_resume_drops_are_removed(tmp_path):
+    from types import SimpleNamespace
+
+    from wayex.training.run import _forget_stale_best
+
+    for name in ("best_model.zip", "best_rewarder_state.npz"):
+        (tmp_path / name).write_bytes(b"x")
+    (tmp_path / "best.json").write_text(json.dumps({"timesteps": 600}))
+    kept = SimpleNamespace(best_row={"timesteps": 600})
+    _forget_stale_best(tmp_path, kept)
+    assert kept.best_row == {"timesteps": 600} and (tmp_path / "best_model.zip").is_file()
+    dropped = SimpleNamespace(best_row={"timesteps": 400})  # the checkpoint's best is older than the files
+    _forget_stale_best(tmp_path, dropped)
+    assert dropped.best_row is None and not any(tmp_path.iterdir())  # the next evaluation sets the best anew

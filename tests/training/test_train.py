@@ -92,6 +92,36 @@ def test_eval_reports_demo_and_full_distribution(wayex_run):
     assert (wayex_run.run_dir / "eval_seed0_n1.json").is_file()
 
 
+def test_the_best_evaluation_keeps_its_policy_and_thresholds_and_loads_back(wayex_run):
+    from wayex.training.callbacks import evaluation_rank
+    from wayex.training.plots import read_evaluations
+
+    folder = wayex_run.run_dir
+    rows = read_evaluations(folder / "evaluations.csv")
+    best = json.loads((folder / "best.json").read_text())
+    # the first of the highest-ranked rows: a later tie does not replace it
+    expected = next(row for row in rows if evaluation_rank(row) == max(evaluation_rank(r) for r in rows))
+    assert best["timesteps"] == expected["timesteps"]
+    assert json.loads((folder / "summary.json").read_text())["best_evaluation"]["timesteps"] == best["timesteps"]
+    config, model, demo = load_run(folder, best=True)
+    assert model.model.num_timesteps == best["timesteps"]  # WaypointObservationPolicy around the saved model
+    with np.load(folder / "best_rewarder_state.npz") as state:
+        np.testing.assert_array_equal(model.rewarder.thresholds, state["thresholds"])
+    report = evaluate_run(folder, episodes=1, seed=0, best=True)
+    assert report["best"] and (folder / "eval_seed0_n1_best.json").is_file()
+    assert report["placements"]["demo"]["best_waypoint"] >= 0  # it starts in waypoint 0's box
+
+
+def test_a_run_without_a_best_policy_says_so(wayex_run, tmp_path):
+    import shutil
+
+    old = tmp_path / "old"
+    shutil.copytree(wayex_run.run_dir, old)
+    (old / "best_model.zip").unlink()
+    with pytest.raises(RunFolderError, match="holds no best policy"):
+        load_run(old, best=True)
+
+
 @pytest.mark.parametrize("method, target", [("wayex", "paper"), ("sac-sparse", "bound")])
 def test_other_methods_train(tmp_path, method, target):
     result = train(TrainConfig(out=str(tmp_path / method), method=method, target=target, **TINY))

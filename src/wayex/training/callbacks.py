@@ -29,6 +29,20 @@ entered so far; ``eval_best_waypoint`` / ``eval_mean_best_waypoint``: the highes
 evaluation's episodes at the demo's start/goal entered, and its mean over them (-1: none)."""
 
 
+def evaluation_rank(row: dict[str, float]) -> tuple[float, float]:
+    """How evaluation rows are ranked for the run's best policy: success at the demo's start/goal,
+    then (where success ties, 0 above all) how far along the demo the episodes got on average.
+
+    >>> evaluation_rank({"success_demo": 0.2, "eval_mean_best_waypoint": 30.0}) > evaluation_rank(
+    ...     {"success_demo": 0.0, "eval_mean_best_waypoint": 80.0})
+    True
+
+    :param row: an ``evaluations.csv`` row.
+    """
+    reach = row.get("eval_mean_best_waypoint", -1.0)
+    return float(row["success_demo"]), -1.0 if reach != reach else float(reach)  # NaN (an older row): lowest
+
+
 class EvaluationCallback(BaseCallback):
     """Every ``eval_freq`` steps: success at the demo's start/goal and at the current sigma.
 
@@ -47,6 +61,9 @@ class EvaluationCallback(BaseCallback):
     :param policy: what to evaluate in place of the model (a HER model wrapped to read flat observations).
     :param rewarder: whose boxes measure how far along the demo the evaluation episodes get
         (``eval_best_waypoint``); None leaves those columns at -1.
+    :param on_best: called with the row after an evaluation that ranks above every earlier one
+        (:func:`evaluation_rank`; the first evaluation always does), after ``on_evaluation``:
+        it saves the best policy.
     """
 
     def __init__(
@@ -64,9 +81,12 @@ class EvaluationCallback(BaseCallback):
         on_evaluation: Any = None,
         policy: Any = None,
         rewarder: WaypointRewarder | None = None,
+        on_best: Callable[[dict[str, float]], None] | None = None,
     ) -> None:
         super().__init__()
         self.rewarder = rewarder
+        self.on_best = on_best
+        self.best_row: dict[str, float] | None = None
         self.eval_policy = policy
         self.eval_env = eval_env
         self.run_dir = run_dir
@@ -95,6 +115,7 @@ class EvaluationCallback(BaseCallback):
         return {
             "rows": [dict(row) for row in self.rows],
             "best_waypoint": self.best_waypoint,
+            "best_row": None if self.best_row is None else dict(self.best_row),
             "elapsed": self._elapsed_before + time.time() - self._start,
             "last_eval_step": self._last_eval_step,
         }
@@ -106,6 +127,7 @@ class EvaluationCallback(BaseCallback):
         """
         self.rows = [dict(row) for row in state["rows"]]
         self.best_waypoint = int(state["best_waypoint"])
+        self.best_row = state.get("best_row")  # a checkpoint written before the best policy was kept has none
         self._elapsed_before = float(state["elapsed"])
         self._last_eval_step = int(state["last_eval_step"])
 
@@ -159,6 +181,10 @@ class EvaluationCallback(BaseCallback):
         self._write_rows()
         if self.on_evaluation is not None:
             self.on_evaluation()
+        if self.best_row is None or evaluation_rank(row) > evaluation_rank(self.best_row):
+            self.best_row = dict(row)
+            if self.on_best is not None:
+                self.on_best(row)
 
     def _write_rows(self) -> None:
         buffer = io.StringIO()

@@ -47,6 +47,10 @@ REWARDER_FILE = "rewarder_state.npz"
 CURRICULUM_FILE = "curriculum_state.json"
 SUMMARY_FILE = "summary.json"
 EVALUATIONS_FILE = "evaluations.csv"
+BEST_MODEL_FILE = "best_model.zip"
+BEST_REWARDER_FILE = "best_rewarder_state.npz"
+BEST_FILE = "best.json"
+"""The evaluation row of ``best_model.zip`` (and of the thresholds it acted with), written after them."""
 
 
 @dataclass(frozen=True)
@@ -260,7 +264,8 @@ def is_finished(run_dir: str | Path, config: TrainConfig) -> bool:
 
 def _clear_outputs(run_dir: Path) -> None:
     """Remove what an attempt killed before its first checkpoint wrote (it starts again from step 0)."""
-    for name in (EVALUATIONS_FILE, "learning_curve.png", SUMMARY_FILE, MODEL_FILE, REWARDER_FILE, CURRICULUM_FILE):
+    for name in (EVALUATIONS_FILE, "learning_curve.png", SUMMARY_FILE, MODEL_FILE, REWARDER_FILE, CURRICULUM_FILE,
+                 BEST_FILE, BEST_MODEL_FILE, BEST_REWARDER_FILE):
         (run_dir / name).unlink(missing_ok=True)
     if (run_dir / "tb").is_dir():
         shutil.rmtree(run_dir / "tb")
@@ -393,6 +398,16 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
         # a method without waypoints is measured against the demo's boxes as they start (none grows)
         rewarder=rewarder if rewarder is not None else build_rewarder(config, demo),
     )
+
+    def save_best(row: dict[str, float]) -> None:
+        # best.json last: it names the evaluation that the files beside it belong to
+        (run_dir / BEST_FILE).unlink(missing_ok=True)
+        _save_model(model, run_dir / BEST_MODEL_FILE)
+        if rewarder is not None:
+            write_bytes_atomic(run_dir / BEST_REWARDER_FILE, lambda handle: np.savez(handle, **rewarder.state_dict()))
+        write_json_atomic(run_dir / BEST_FILE, row)
+
+    evaluation.on_best = save_best
     progress = ProgressCallback(config.steps, schedule, enabled=config.progress)
     task_env = train_env.unwrapped
 
@@ -414,6 +429,7 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
     if checkpoint is not None:
         state = checkpoint.read_state()
         evaluation.load_state_dict(state["evaluation"])
+        _forget_stale_best(run_dir, evaluation)
         progress.load_state_dict(state["progress"])
         # last before learn(): its first reset draws the placement from the restored generator
         restore_rng(state["rng"], task_env=task_env, model=model)
@@ -450,6 +466,7 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
         "steps_to_80pct_demo": steps_to_success(evaluations, 0.8),
         "final_sigma": schedule.sigma if schedule else 0.0,
         "best_waypoint": evaluation.best_waypoint,
+        "best_evaluation": evaluation.best_row,
         "final_eval_best_waypoint": last.get("eval_best_waypoint"),
         "final_eval_mean_best_waypoint": last.get("eval_mean_best_waypoint"),
         "num_waypoints": demo.num_states,
@@ -508,26 +525,46 @@ def steps_to_success(evaluations: list[dict[str, float]], level: float, key: str
     return None
 
 
+def _forget_stale_best(run_dir: Path, evaluation: EvaluationCallback) -> None:
+    """After a resume: keep the best policy's files only if they are the checkpoint's best.
+
+    A run killed after an evaluation that set a new best but before the checkpoint that follows
+    it has best files from an evaluation the resumed run drops (and evaluates again). They are
+    removed, and the next evaluation sets the best anew.
+    """
+    saved = json.loads((run_dir / BEST_FILE).read_text()) if (run_dir / BEST_FILE).is_file() else None
+    if evaluation.best_row is None or saved is None or int(saved["timesteps"]) != int(evaluation.best_row["timesteps"]):
+        for name in (BEST_FILE, BEST_MODEL_FILE, BEST_REWARDER_FILE):
+            (run_dir / name).unlink(missing_ok=True)
+        evaluation.best_row = None
+
+
 def _save_model(model: Any, path: Path) -> None:
     tmp = path.with_name(f".{path.stem}.partial.zip")
     model.save(tmp)
     tmp.replace(path)
 
 
-def load_run(run_dir: str | Path) -> tuple[TrainConfig, Any, Demonstration]:
+def load_run(run_dir: str | Path, *, best: bool = False) -> tuple[TrainConfig, Any, Demonstration]:
     """Config, trained model and demonstration of a finished run folder.
 
     The model acts on the task env's observations (a HER model comes wrapped in
     :class:`~wayex.methods.FlatObservationPolicy`).
 
-    :raises RunFolderError: if the folder is not a finished wayex run.
+    :param run_dir: the run folder.
+    :param best: load the best policy the evaluations saw (``best_model.zip``, with the waypoint
+        thresholds it acted with) instead of the last one.
+    :raises RunFolderError: if the folder is not a finished wayex run, or has no best policy.
     """
     import yaml
 
     folder = Path(run_dir)
-    for name in (CONFIG_FILE, MODEL_FILE, DEMO_FILE):
+    model_file = BEST_MODEL_FILE if best else MODEL_FILE
+    for name in (CONFIG_FILE, model_file, DEMO_FILE):
         if not (folder / name).is_file():
-            raise RunFolderError(f"{str(folder)!r} is not a finished wayex run folder: {name} is missing")
+            what = "holds no best policy (a run trained before best_model.zip was kept)" if name == BEST_MODEL_FILE else (
+                "is not a finished wayex run folder")
+            raise RunFolderError(f"{str(folder)!r} {what}: {name} is missing")
     config = TrainConfig.from_dict(yaml.safe_load((folder / CONFIG_FILE).read_text()))
     demo = _run_demos(folder, config.task)[0]
     method = get_method(config.method)
@@ -536,11 +573,11 @@ def load_run(run_dir: str | Path) -> tuple[TrainConfig, Any, Demonstration]:
         # SB3 rebuilds a HerReplayBuffer at load, which needs the env's compute_reward
         entry = get_task(config.task)
         env = DummyVecEnv([lambda: wrap_env(method, entry.make_env(seed=config.seed), entry.spec)])
-        model: Any = FlatObservationPolicy(cls.load(folder / MODEL_FILE, env=env, device="cpu"), entry.spec.goal_layout)
+        model: Any = FlatObservationPolicy(cls.load(folder / model_file, env=env, device="cpu"), entry.spec.goal_layout)
     else:
-        model = cls.load(folder / MODEL_FILE, device="cpu")
+        model = cls.load(folder / model_file, device="cpu")
     if config.observe_waypoints:
-        rewarder = run_rewarder(folder, config, demo)
+        rewarder = run_rewarder(folder, config, demo, best=best)
         # every task's features are a pure function of the observation: the env can go at once
         entry = get_task(config.task)
         env = entry.make_env(seed=config.seed)
@@ -549,16 +586,17 @@ def load_run(run_dir: str | Path) -> tuple[TrainConfig, Any, Demonstration]:
     return config, model, demo
 
 
-def run_rewarder(run_dir: str | Path, config: TrainConfig, demo: Demonstration) -> WaypointRewarder:
+def run_rewarder(run_dir: str | Path, config: TrainConfig, demo: Demonstration, *, best: bool = False) -> WaypointRewarder:
     """The waypoint rewarder of a run folder, with the thresholds it trained to (as it was built,
     for a method without waypoints, which writes no rewarder state).
 
     :param run_dir: the run folder.
     :param config: its config.
     :param demo: its demonstration (the first of :func:`load_run`'s).
+    :param best: the thresholds of the best policy's evaluation instead of the last ones.
     """
     rewarder = build_rewarder(config, demo)
-    state = Path(run_dir) / REWARDER_FILE
+    state = Path(run_dir) / (BEST_REWARDER_FILE if best else REWARDER_FILE)
     if state.is_file():
         _restore_rewarder(rewarder, state)
     return rewarder
