@@ -57,7 +57,7 @@ class TrainConfig:
     demo_seed: int | None = None
     """Placement seed of the demo recorded when --demo is not given (default: the run's seed)."""
     steps: int = 100_000
-    """Environment steps to train for."""
+    """Environment steps to train for (with --resume: the larger budget to train the run on to)."""
     seed: int = 0
     """Seed of the algorithm, the envs and the placements."""
     target: Literal["bound", "paper", "reward"] = "bound"
