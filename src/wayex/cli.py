@@ -108,7 +108,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _cmd_eval(args: argparse.Namespace) -> int:
     from wayex.evaluate import evaluate_run
 
-    report = evaluate_run(args.run_dir, episodes=args.episodes, seed=args.seed, deterministic=args.deterministic)
+    report = evaluate_run(args.run_dir, episodes=args.episodes, seed=args.seed, deterministic=args.deterministic,
+                          best=args.best)
     for name, result in report["placements"].items():
         print(f"{name:24s} success {result['success_rate']:.2f}  mean return {result['mean_return']:.1f}  "
               f"waypoint reached: best {result['best_waypoint']}, mean {result['mean_best_waypoint']:.1f}  "

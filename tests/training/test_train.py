@@ -109,6 +109,10 @@ def test_the_best_evaluation_keeps_its_policy_and_thresholds_and_loads_back(waye
         np.testing.assert_array_equal(model.rewarder.thresholds, state["thresholds"])
     report = evaluate_run(folder, episodes=1, seed=0, best=True)
     assert report["best"] and (folder / "eval_seed0_n1_best.json").is_file()
+    from wayex.cli import main
+
+    assert main(["eval", str(folder), "--episodes", "1", "--seed", "1", "--best"]) == 0
+    assert json.loads((folder / "eval_seed1_n1_best.json").read_text())["best"] is True
     assert report["placements"]["demo"]["best_waypoint"] >= 0  # it starts in waypoint 0's box
 
 
