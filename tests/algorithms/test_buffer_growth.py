@@ -4,6 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from stable_baselines3 import HerReplayBuffer
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from wayex.algorithms import MCReturnReplayBuffer, WaypointReplayBuffer, grow_replay_buffer
 
@@ -48,9 +49,6 @@ def test_a_buffer_not_yet_full_grows_and_samples_only_what_it_holds():
 
 def test_dict_observations_of_a_her_buffer_grow_too():
     space = gym.spaces.Dict({"observation": OBS, "achieved_goal": OBS, "desired_goal": OBS})
-
-
-    from stable_baselines3.common.vec_env import DummyVecEnv
 
     class Tiny(gym.Env):
         observation_space, action_space = space, ACT
