@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import time
 from collections import deque
 from collections.abc import Callable
@@ -40,7 +41,7 @@ def evaluation_rank(row: dict[str, float]) -> tuple[float, float]:
     :param row: an ``evaluations.csv`` row.
     """
     reach = row.get("eval_mean_best_waypoint", -1.0)
-    return float(row["success_demo"]), -1.0 if reach != reach else float(reach)  # NaN (an older row): lowest
+    return float(row["success_demo"]), -1.0 if math.isnan(reach) else float(reach)  # NaN (an older row): lowest
 
 
 class EvaluationCallback(BaseCallback):

@@ -50,8 +50,10 @@ def highest_entered_waypoint(rewarder: WaypointRewarder, features: np.ndarray) -
     :param rewarder: the rewarder whose boxes count (its thresholds as they are now).
     :param features: shape (N, K), one row per state, unscaled.
     """
-    entered = [s.index for s in rewarder.score(np.asarray(features, dtype=np.float64)) if s.proximal]
-    return max(entered, default=-1)
+    states = np.asarray(features, dtype=np.float64)
+    nearest, _ = rewarder.nearest(states)
+    entered = nearest[rewarder.is_proximal(states, nearest)]
+    return int(entered.max()) if entered.size else -1
 
 
 def evaluate(

@@ -150,9 +150,13 @@ def _restore_rewarder(rewarder: WaypointRewarder, path: Path) -> None:
         rewarder.load_state_dict(dict(state))
 
 
+def _save_rewarder(rewarder: WaypointRewarder, path: Path) -> None:
+    write_bytes_atomic(path, lambda handle: np.savez(handle, **rewarder.state_dict()))
+
+
 def _save_state(run_dir: Path, rewarder: WaypointRewarder | None, schedule: SigmaSchedule | None) -> None:
     if rewarder is not None:
-        write_bytes_atomic(run_dir / REWARDER_FILE, lambda handle: np.savez(handle, **rewarder.state_dict()))
+        _save_rewarder(rewarder, run_dir / REWARDER_FILE)
     if schedule is not None:
         write_json_atomic(run_dir / CURRICULUM_FILE, schedule.state_dict())
 
@@ -383,6 +387,15 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
 
     eval_env = entry.make_env(seed=config.seed + 1)
     closing.callback(eval_env.close)
+
+    def save_best(row: dict[str, float]) -> None:
+        # best.json last: it names the evaluation that the files beside it belong to
+        (run_dir / BEST_FILE).unlink(missing_ok=True)
+        _save_model(model, run_dir / BEST_MODEL_FILE)
+        if rewarder is not None:
+            _save_rewarder(rewarder, run_dir / BEST_REWARDER_FILE)
+        write_json_atomic(run_dir / BEST_FILE, row)
+
     evaluation = EvaluationCallback(
         eval_env=eval_env,
         policy=eval_policy(model, method, spec, config, rewarder, eval_env),
@@ -397,17 +410,8 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
         on_evaluation=lambda: (_save_model(model, run_dir / MODEL_FILE), _save_state(run_dir, rewarder, schedule)),
         # a method without waypoints is measured against the demo's boxes as they start (none grows)
         rewarder=rewarder if rewarder is not None else build_rewarder(config, demo),
+        on_best=save_best,
     )
-
-    def save_best(row: dict[str, float]) -> None:
-        # best.json last: it names the evaluation that the files beside it belong to
-        (run_dir / BEST_FILE).unlink(missing_ok=True)
-        _save_model(model, run_dir / BEST_MODEL_FILE)
-        if rewarder is not None:
-            write_bytes_atomic(run_dir / BEST_REWARDER_FILE, lambda handle: np.savez(handle, **rewarder.state_dict()))
-        write_json_atomic(run_dir / BEST_FILE, row)
-
-    evaluation.on_best = save_best
     progress = ProgressCallback(config.steps, schedule, enabled=config.progress)
     task_env = train_env.unwrapped
 
