@@ -189,18 +189,18 @@ def model_class(method: MethodSpec, algo: str = "sac") -> type:
 
 
 def training_class(method: MethodSpec, config: Any) -> type:
-    """The class a run trains, saves and loads with: :func:`model_class`, or SB3's SAC's fast-update twin.
+    """The class a run trains, saves and loads with: :func:`model_class`, or SB3's SAC's twin.
 
-    ``--fast-update`` trains the plain-SAC methods with
-    :class:`~wayex.algorithms.sac_loop.CriticTargetSAC` (SB3's SAC has no fast loop). Building,
+    ``--fast-update`` and ``--noise-color`` train the plain-SAC methods with
+    :class:`~wayex.algorithms.sac_loop.CriticTargetSAC` (SB3's SAC has neither). Building,
     resuming and loading a run all go through here, so that a resumed run keeps the update it was
     started with rather than falling back to SB3's SAC.
 
     :param method: a registered method.
-    :param config: the run's :class:`~wayex.training.TrainConfig` (its ``algo`` and ``fast_update``).
+    :param config: the run's :class:`~wayex.training.TrainConfig` (its ``algo``, ``fast_update`` and ``noise_color``).
     """
     cls = model_class(method, config.algo)
-    if getattr(config, "fast_update", False):
+    if getattr(config, "fast_update", False) or getattr(config, "noise_color", 0.0) > 0:
         from stable_baselines3 import SAC
 
         from wayex.algorithms.sac_loop import CriticTargetSAC
@@ -304,6 +304,10 @@ def algorithm_kwargs(method: MethodSpec, config: Any, algo: str) -> dict[str, An
         kwargs.update(replay_buffer_class=MCReturnReplayBuffer, replay_buffer_kwargs={"gamma": config.gamma})
     if method.pretraining:
         kwargs.update(awac_lambda=config.awac_lambda, use_mcac=method.monte_carlo_target)
+    if getattr(config, "noise_color", 0.0) > 0:
+        from wayex.tasks.registry import get_task
+
+        kwargs.update(noise_color=config.noise_color, noise_sequence_length=get_task(config.task).spec.episode_length)
     if getattr(config, "fast_update", False):
         from wayex.algorithms.fast_update import with_fused_adam
 

@@ -104,6 +104,33 @@ def test_td3_and_ddpg_explore_with_gaussian_action_noise():
         np.testing.assert_allclose(model.action_noise._sigma, np.full(4, 0.2))
 
 
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [(dict(noise_color=-1.0), "must be a number >= 0"), (dict(noise_color=float("inf")), "must be a number >= 0"),
+     (dict(noise_color=1.0, algo="td3"), "use --algo sac, or --action-noise"), (dict(noise_color=1.0, method="awac"), "AWAC")],
+)
+def test_a_noise_color_without_sac_sampling_noise_is_refused(kwargs, message):
+    from wayex.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=message):
+        TrainConfig(**{**TINY, **kwargs})
+
+
+def test_a_colored_noise_run_trains_saves_its_color_and_loads_back(tmp_path):
+    from wayex.algorithms import WayExSAC
+    from wayex.algorithms.sac_loop import CriticTargetSAC
+    from wayex.methods import get_method, training_class
+
+    out = tmp_path / "pink"
+    train(TrainConfig(out=str(out), noise_color=1.0, seed=0, **{**TINY, "steps": 250, "eval_freq": 250}))
+    assert yaml.safe_load((out / "config.yaml").read_text())["noise_color"] == 1.0
+    _, model, _ = load_run(out)
+    assert isinstance(model.model, WayExSAC) and model.model.noise_color == 1.0
+    assert model.model.noise_sequence_length == get_task("door-open").spec.episode_length
+    # the plain-SAC baselines train on the shared loop, which has the colored sampling
+    assert training_class(get_method("sac-sparse"), TrainConfig(method="sac-sparse", noise_color=1.0, **TINY)) is CriticTargetSAC
+
+
 def test_a_state_only_demo_is_refused_for_a_method_that_needs_actions_before_anything_is_written(tmp_path):
     import dataclasses
 

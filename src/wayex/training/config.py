@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import asdict, dataclass, field, fields
 from typing import TYPE_CHECKING, Any, Literal
@@ -82,6 +83,8 @@ class TrainConfig:
     """SAC entropy coefficient: auto (tuned) or a number."""
     action_noise: float = 0.1
     """Std of the Gaussian exploration noise of TD3 and DDPG (deterministic policies), in units of the half action range."""
+    noise_color: float = 0.0
+    """Exponent beta of the spectrum 1/f^beta of SAC's exploration noise in the env: 0 white (SAC's own), 1 pink, 2 red; correlated noise holds a push for several steps, such as a lift after a grasp (SAC only; not in the paper, Eberhard et al. 2023; docs/design.md)."""
     target_entropy: float | None = None
     """Entropy the tuned coefficient aims at (SAC, TQC; none: the task's own, `wayex tasks`, unless --no-task-defaults, else SB3's -dim(action)); higher keeps exploring longer."""
     pretrain_steps: int = 25_000
@@ -178,6 +181,13 @@ class TrainConfig:
             )
         if self.action_noise < 0:
             raise ConfigError(f"--action-noise must be >= 0, got {self.action_noise}")
+        if not (self.noise_color >= 0 and math.isfinite(self.noise_color)):
+            raise ConfigError(f"--noise-color must be a number >= 0 (0 white, 1 pink, 2 red), got {self.noise_color}")
+        if self.noise_color > 0 and (self.algo != "sac" or method.pretraining):
+            raise ConfigError(
+                f"--noise-color colors SAC's sampling noise; {self.method} on {'AWAC' if method.pretraining else self.algo} "
+                "has none to color (use --algo sac, or --action-noise for TD3/DDPG)"
+            )
         if self.observe_waypoints and not method.uses_waypoints:
             raise ConfigError(f"--observe-waypoints needs a waypoint rewarder, and {self.method} has none (use --method wayex)")
         if method.pretraining and self.ent_coef == "auto":
