@@ -6,7 +6,7 @@ demos: 1
 demo: null
 demo_index: 0
 demo_seed: null
-steps: 130000
+steps: 300000
 seed: 2
 target: bound
 out: runs/peg_recipe_s2
