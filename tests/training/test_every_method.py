@@ -131,6 +131,15 @@ def test_a_colored_noise_run_trains_saves_its_color_and_loads_back(tmp_path):
     assert training_class(get_method("sac-sparse"), TrainConfig(method="sac-sparse", noise_color=1.0, **TINY)) is CriticTargetSAC
 
 
+def test_colored_noise_samples_dict_observations_for_her(tmp_path):
+    # HER's goal view observes a dict: the colored action goes through SB3's own obs_to_tensor
+    out = tmp_path / "her"
+    train(TrainConfig(out=str(out), method="her", noise_color=1.0, seed=0, **{**tiny_budget("door-open"), "eval_freq": 400, "steps": 400}))
+    _, policy, _ = load_run(out)
+    assert policy.model.noise_color == 1.0 and policy.model._colored_noise is None  # loaded: drawn anew
+    assert policy.model.num_timesteps == 400
+
+
 def test_a_state_only_demo_is_refused_for_a_method_that_needs_actions_before_anything_is_written(tmp_path):
     import dataclasses
 
