@@ -111,7 +111,7 @@ class CriticTargetSAC(SAC):
         return [*super()._excluded_save_params(), "_colored_noise"]
 
     def _rollout_noise(self, n_envs: int) -> ColoredNoise:
-        noise = getattr(self, "_colored_noise", None)
+        noise = self._colored_noise
         if noise is None or noise.n_envs != n_envs:
             action_dim = int(np.prod(self.action_space.shape))  # type: ignore[arg-type]
             noise = ColoredNoise(
@@ -126,8 +126,9 @@ class CriticTargetSAC(SAC):
 
     def _sample_action(self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """SB3's exploration action, with colored noise in place of white where ``noise_color > 0``."""
-        beta = getattr(self, "noise_color", 0.0)  # models saved before the option have none
-        if beta == 0.0 or self.num_timesteps < learning_starts or not isinstance(self.action_space, spaces.Box):
+        # load() runs __init__ before restoring the saved attributes: a model saved before the
+        # option existed has noise_color 0 and no noise source
+        if self.noise_color == 0.0 or self.num_timesteps < learning_starts or not isinstance(self.action_space, spaces.Box):
             return super()._sample_action(learning_starts, action_noise, n_envs)
         noise = self._rollout_noise(n_envs).sample()
         observation, _ = self.policy.obs_to_tensor(self._last_obs)  # type: ignore[arg-type]
@@ -141,10 +142,9 @@ class CriticTargetSAC(SAC):
 
     def _store_transition(self, replay_buffer: Any, buffer_action: np.ndarray, new_obs: Any, reward: np.ndarray, dones: np.ndarray, infos: list[dict[str, Any]]) -> None:
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
-        noise = getattr(self, "_colored_noise", None)
-        if noise is not None:
+        if self._colored_noise is not None:
             for env in np.flatnonzero(dones):
-                noise.reset(int(env))  # each episode its own sequence, from its start
+                self._colored_noise.reset(int(env))  # each episode its own sequence, from its start
 
     def _sample_replay(self, batch_size: int) -> Any:
         """One batch from the replay buffer."""
