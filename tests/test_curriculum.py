@@ -59,3 +59,47 @@ def test_task_env_applies_sigma_with_clipping(point_env):
     np.testing.assert_array_equal(starts, again)
     with pytest.raises(ValueError, match="sigma"):
         point_env.set_sigma(-1.0)
+
+
+def test_demo_start_begins_near_the_goal_and_never_draws_the_goal_itself(rng):
+    from wayex.curriculum import DemoStartConfig, DemoStartSchedule
+
+    schedule = DemoStartSchedule(DemoStartConfig(probability=1.0, step=5), num_states=81)
+    assert schedule.start == 75
+    draws = {schedule.draw(rng) for _ in range(500)}
+    assert draws == {75, 76, 77, 78, 79}  # state 80 is the goal: an episode there would be over
+    short = DemoStartSchedule(DemoStartConfig(probability=1.0, step=5), num_states=3)
+    assert short.start == 0 and {short.draw(rng) for _ in range(100)} == {0, 1}
+
+
+def test_demo_start_moves_back_only_on_windows_at_or_above_the_rate_and_stops_at_the_first_state():
+    from wayex.curriculum import DemoStartConfig, DemoStartSchedule
+
+    schedule = DemoStartSchedule(DemoStartConfig(probability=0.5, step=4, window_episodes=5, min_success_rate=0.4), num_states=11)
+    assert schedule.start == 6
+    for success in (True, False, False, False, False):  # 0.2 < 0.4
+        schedule.record(success)
+    assert schedule.start == 6 and schedule.last_window_success_rate == pytest.approx(0.2)
+    moved = [schedule.record(success) for success in (True, True, False, False, False)]  # exactly 0.4
+    assert moved == [False, False, False, False, True] and schedule.start == 2
+    for _ in range(10):
+        schedule.record(True)
+    assert schedule.start == 0 and schedule.episodes == 20
+
+
+def test_demo_start_state_round_trip_and_validation():
+    from wayex.curriculum import DemoStartConfig, DemoStartSchedule
+
+    config = DemoStartConfig(probability=0.5, step=2, window_episodes=3)
+    schedule = DemoStartSchedule(config, num_states=20)
+    for success in (True, True, True, False):
+        schedule.record(success)
+    other = DemoStartSchedule(config, num_states=20)
+    other.load_state_dict(schedule.state_dict())
+    assert (other.start, other.window, other.episodes) == (15, [False], 4)
+    for bad, match in ((dict(probability=0.0), "probability"), (dict(probability=1.5), "probability"),
+                       (dict(probability=0.5, step=0), "step"), (dict(probability=0.5, min_success_rate=2.0), "min_success_rate")):
+        with pytest.raises(ValueError, match=match):
+            DemoStartConfig(**bad)
+    with pytest.raises(ValueError, match="at least 2 states"):
+        DemoStartSchedule(config, num_states=1)

@@ -45,6 +45,21 @@ def test_constructor_rejects_bad_states(states, message):
         demo(states)
 
 
+def test_simulator_states_round_trip_and_are_validated(tmp_path):
+    first = demo(simulator_states=np.arange(20, dtype=float).reshape(4, 5))
+    second = demo(np.zeros((6, 3)), simulator_states=np.ones((6, 5)))
+    save_demos(tmp_path / "d.npz", [first, second])
+    loaded = load_demos(tmp_path / "d.npz")
+    np.testing.assert_array_equal(loaded[0].simulator_states, first.simulator_states)
+    np.testing.assert_array_equal(loaded[1].simulator_states, second.simulator_states)
+    save_demos(tmp_path / "mixed.npz", [first, demo()])  # one demo without: the file keeps none
+    assert all(d.simulator_states is None for d in load_demos(tmp_path / "mixed.npz"))
+    with pytest.raises(DemoError, match="simulator_states must have shape"):
+        demo(simulator_states=np.zeros((3, 5)))
+    with pytest.raises(DemoError, match="NaN"):
+        demo(simulator_states=np.full((4, 5), np.nan))
+
+
 def test_actions_must_have_one_row_per_transition():
     with pytest.raises(DemoError, match="actions must have shape"):
         demo(actions=np.zeros((4, 2)))

@@ -1,4 +1,11 @@
-"""Knowledge expansion (§III-E, Eq. 4): widen the start/goal noise while the agent succeeds."""
+"""The curricula of training episodes' starts.
+
+Knowledge expansion (§III-E, Eq. 4) widens the start/goal noise while the agent succeeds.
+Beyond the paper, the demo-start curriculum (``--demo-starts``, Salimans and Chen 2018, "Learning
+Montezuma's Revenge from a single demonstration") starts a share of the training episodes from a
+later state of the demonstration and moves that state back towards the demo's start as the agent
+learns to finish from it.
+"""
 
 from __future__ import annotations
 
@@ -83,10 +90,103 @@ class SigmaSchedule:
         self.last_window_success_rate = float(state["last_window_success_rate"])
 
 
+@dataclass(frozen=True, kw_only=True)
+class DemoStartConfig:
+    """The demo-start curriculum's constants (not in the paper; ``--demo-starts`` and its options)."""
+
+    probability: float
+    """Share of the training episodes that start from a state of the demonstration (0-1); the
+    others start as the paper's do, from the (noised) start/goal."""
+    step: int = 5
+    """Demo states the start moves back each time; a demo-start episode starts from one of the
+    ``step`` states from the current start on, drawn uniformly."""
+    window_episodes: int = 10
+    """Demo-start episodes whose success rate decides whether the start moves back."""
+    min_success_rate: float = 0.2
+    """The start moves back when the window's success rate is >= this."""
+
+    def __post_init__(self) -> None:
+        if not (0.0 < self.probability <= 1.0):
+            raise ValueError(f"probability must be in (0, 1], got {self.probability}")
+        if self.step < 1 or self.window_episodes < 1:
+            raise ValueError(f"step and window_episodes must be >= 1, got {self.step} and {self.window_episodes}")
+        if not 0.0 <= self.min_success_rate <= 1.0:
+            raise ValueError(f"min_success_rate must be in [0, 1], got {self.min_success_rate}")
+
+
+class DemoStartSchedule:
+    """Which demonstration state the next demo-start episode starts from, moved back as the agent
+    learns to finish from it.
+
+    The start begins ``step`` states before the demo's last (the goal): an episode starts from
+    one of the states ``start .. start + step - 1``. Each ``window_episodes`` demo-start episodes,
+    if their success rate is >= ``min_success_rate``, the start moves ``step`` states back, down
+    to the demo's first state.
+
+    >>> schedule = DemoStartSchedule(DemoStartConfig(probability=0.5, step=5, window_episodes=2), num_states=21)
+    >>> schedule.start
+    15
+    >>> schedule.record(True), schedule.record(True), schedule.start
+    (False, True, 10)
+
+    :param config: the curriculum's constants.
+    :param num_states: the demonstration's T + 1.
+    """
+
+    def __init__(self, config: DemoStartConfig, *, num_states: int) -> None:
+        if num_states < 2:
+            raise ValueError(f"a demonstration has at least 2 states, got {num_states}")
+        self.config = config
+        self.num_states = int(num_states)
+        self.start = max(0, self.num_states - 1 - config.step)
+        self.window: list[bool] = []
+        self.episodes = 0
+        self.last_window_success_rate = float("nan")
+
+    def draw(self, rng: np.random.Generator) -> int:
+        """The demo state (index) the next demo-start episode starts from; never the last (the goal)."""
+        high = min(self.start + self.config.step, self.num_states - 1)
+        return int(rng.integers(self.start, max(high, self.start + 1)))
+
+    def record(self, success: bool) -> bool:
+        """Count one finished demo-start episode.
+
+        :param success: whether it reached the goal.
+        :return: True when this episode moved the start back.
+        """
+        self.window.append(bool(success))
+        self.episodes += 1
+        if len(self.window) < self.config.window_episodes:
+            return False
+        self.last_window_success_rate = float(np.mean(self.window))
+        self.window = []
+        if self.last_window_success_rate >= self.config.min_success_rate and self.start > 0:
+            self.start = max(0, self.start - self.config.step)
+            return True
+        return False
+
+    def state_dict(self) -> dict[str, Any]:
+        """The start, the open window and the episode count."""
+        return {
+            "start": self.start,
+            "window": list(self.window),
+            "episodes": self.episodes,
+            "last_window_success_rate": self.last_window_success_rate,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`'s output."""
+        self.start = int(state["start"])
+        self.window = [bool(x) for x in state["window"]]
+        self.episodes = int(state["episodes"])
+        self.last_window_success_rate = float(state["last_window_success_rate"])
+
+
 class KnowledgeExpansionCallback(BaseCallback):
     """Applies :class:`SigmaSchedule` to the training envs (``set_sigma``) as episodes end.
 
-    Logs ``wayex/sigma`` and ``wayex/window_success_rate``.
+    Logs ``wayex/sigma`` and ``wayex/window_success_rate``. Episodes started from a demo state
+    (``info["demo_start"] >= 0``, ``--demo-starts``) are not counted.
 
     :param schedule: the sigma rule's state (kept outside so that it can be saved with the run).
     :param verbose: SB3 verbosity.
@@ -103,6 +203,8 @@ class KnowledgeExpansionCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         for done, info in zip(self.locals["dones"], self.locals["infos"]):
+            if done and info.get("demo_start", -1) >= 0:
+                continue  # started from a demo state (--demo-starts): says nothing of the start/goal
             if done and self.schedule.record(bool(info.get("is_success", False))):
                 self.training_env.env_method("set_sigma", self.schedule.sigma)
                 self.logger.record("wayex/window_success_rate", self.schedule.last_window_success_rate)

@@ -2,18 +2,19 @@
 
 A file holds one or more demonstrations of one task, packed along the time axis:
 
-=================  ==============  ===================================================
-key                shape           meaning
-=================  ==============  ===================================================
-``states``         (sum T_i+1, K)  relative state features (the waypoints)
-``lengths``        (N,)            T_i + 1, states per demonstration
-``placements``     (N, P)          each demo's start/goal placement vector
-``seeds``          (N,)            seed of each recorded episode (-1: unknown)
-``successes``      (N,)            whether each demo reached the goal
-``actions``        (sum T_i, A)    optional; WayEx never reads them
-``observations``   (sum T_i+1, O)  optional raw env observations
-``meta``           ()              JSON: format version, task id, feature names, source
-=================  ==============  ===================================================
+======================  ================  ====================================================
+key                     shape             meaning
+======================  ================  ====================================================
+``states``              (sum T_i+1, K)    relative state features (the waypoints)
+``lengths``             (N,)              T_i + 1, states per demonstration
+``placements``          (N, P)            each demo's start/goal placement vector
+``seeds``               (N,)              seed of each recorded episode (-1: unknown)
+``successes``           (N,)              whether each demo reached the goal
+``actions``             (sum T_i, A)      optional; WayEx never reads them
+``observations``        (sum T_i+1, O)    optional raw env observations
+``simulator_states``    (sum T_i+1, S)    optional full simulator states (``--demo-starts``)
+``meta``                ()                JSON: format version, task id, feature names, source
+======================  ================  ====================================================
 """
 
 from __future__ import annotations
@@ -75,6 +76,9 @@ class Demonstration:
     """(T, A), optional: for baselines that need actions. WayEx never reads them."""
     observations: np.ndarray | None = None
     """(T + 1, O), optional raw env observations."""
+    simulator_states: np.ndarray | None = None
+    """(T + 1, S), optional: the simulator's full state at each step (Meta-World), from which
+    ``--demo-starts`` starts training episodes. WayEx's waypoints never read them."""
     seed: int | None = None
     """Seed of the recorded episode."""
     source: str = "unknown"
@@ -110,6 +114,12 @@ class Demonstration:
                 raise DemoError(f"{where}: observations must have shape (T+1={states.shape[0]}, O), got {observations.shape}")
             _check_finite("observations", observations, where)
             object.__setattr__(self, "observations", observations)
+        if self.simulator_states is not None:
+            simulator_states = np.asarray(self.simulator_states, dtype=np.float64)
+            if simulator_states.ndim != 2 or simulator_states.shape[0] != states.shape[0]:
+                raise DemoError(f"{where}: simulator_states must have shape (T+1={states.shape[0]}, S), got {simulator_states.shape}")
+            _check_finite("simulator_states", simulator_states, where)
+            object.__setattr__(self, "simulator_states", simulator_states)
 
     @classmethod
     def from_states(
@@ -225,6 +235,7 @@ def save_demos(path: str | Path, demos: Sequence[Demonstration]) -> None:
     has_actions = all(d.actions is not None for d in demos)
     has_obs = all(d.observations is not None for d in demos)
     has_placement = all(d.placement is not None for d in demos)
+    has_simulator_states = all(d.simulator_states is not None for d in demos) and len({d.simulator_states.shape[1] for d in demos}) == 1  # type: ignore[union-attr]
     arrays: dict[str, np.ndarray] = {
         "states": np.concatenate([d.states for d in demos]),
         "lengths": np.array([d.num_states for d in demos], dtype=np.int64),
@@ -246,6 +257,8 @@ def save_demos(path: str | Path, demos: Sequence[Demonstration]) -> None:
         arrays["actions"] = np.concatenate([d.actions for d in demos])  # type: ignore[misc]
     if has_obs:
         arrays["observations"] = np.concatenate([d.observations for d in demos])  # type: ignore[misc]
+    if has_simulator_states:
+        arrays["simulator_states"] = np.concatenate([d.simulator_states for d in demos])  # type: ignore[misc]
     write_bytes_atomic(path, lambda handle: np.savez_compressed(handle, **arrays))
 
 
@@ -303,6 +316,9 @@ def load_demos(path: str | Path, *, task_id: str | None = None, feature_names: S
         raise DemoError(f"{where}: actions of shape {actions.shape} do not match the demonstrations' lengths")
     if observations is not None and (observations.ndim != 2 or observations.shape[0] != states.shape[0]):
         raise DemoError(f"{where}: observations of shape {observations.shape} do not match the {states.shape[0]} states")
+    simulator_states = contents.get("simulator_states")
+    if simulator_states is not None and (simulator_states.ndim != 2 or simulator_states.shape[0] != states.shape[0]):
+        raise DemoError(f"{where}: simulator states of shape {simulator_states.shape} do not match the {states.shape[0]} states")
     demos = []
     for i in range(n):
         s, e = state_starts[i], state_starts[i + 1]
@@ -314,6 +330,7 @@ def load_demos(path: str | Path, *, task_id: str | None = None, feature_names: S
                 placement=placements[i] if placements.shape[1] > 0 else None,
                 actions=None if actions is None else actions[action_starts[i] : action_starts[i + 1]],
                 observations=None if observations is None else observations[s:e],
+                simulator_states=None if simulator_states is None else simulator_states[s:e],
                 seed=None if seeds[i] < 0 else int(seeds[i]),
                 source=sources[i] if i < len(sources) else "unknown",
                 success=bool(successes[i]),

@@ -238,3 +238,29 @@ def test_measured_expert_success_is_committed_for_every_metaworld_task():
         assert measured[task_id]["observation_size"] == 39 and measured[task_id]["episode_length"] == 150
     for task_id in ["metaworld/reach-v3", "metaworld/hammer-v3"]:  # what `wayex tasks --all` lists is the spec's
         assert tuple(measured[task_id]["feature_names"]) == get_task(task_id).spec.feature_names
+
+
+@pytest.mark.parametrize("task", PAPER_TASKS)
+def test_a_demo_state_is_restored_exactly_and_the_demo_finishes_from_it(task, paper_demos):
+    demo = paper_demos[task]
+    assert demo.simulator_states is not None and demo.simulator_states.shape[0] == demo.num_states
+    env = make_env(task, seed=5)
+    env.set_sigma(0.3)  # the restored episode is the demo's, whatever placement the last reset drew
+    for start in (0, demo.num_states // 2, demo.num_states - 2):
+        env.reset(seed=1)
+        obs, info = env.restore_simulator_state(demo.simulator_states[start], placement=demo.placement)
+        np.testing.assert_allclose(obs, demo.observations[start], atol=1e-6)
+        np.testing.assert_allclose(info["features"], demo.states[start], atol=1e-6)
+        np.testing.assert_allclose(env.current_placement, demo.placement)
+        for action in demo.actions[start:]:
+            obs, reward, terminated, _, info = env.step(action.astype(np.float32))
+        np.testing.assert_allclose(obs, demo.observations[-1], atol=1e-5)
+        assert info["is_success"] and terminated and reward == 0.0
+    with pytest.raises(ValueError, match=r"entries, got \d+: .*Record the demonstration again"):
+        env.restore_simulator_state(demo.simulator_states[0][:-1], placement=demo.placement)
+
+
+def test_families_without_state_restore_say_so(point_env):
+    assert point_env.simulator_state() is None
+    with pytest.raises(NotImplementedError, match="Meta-World tasks only"):
+        point_env.restore_simulator_state(np.zeros(3), placement=np.zeros(2))

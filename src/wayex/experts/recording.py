@@ -47,6 +47,8 @@ def rollout(env: TaskEnv, policy: Callable[[np.ndarray], np.ndarray], seed: int)
         policy.reset()
     placement = env.current_placement
     observations, features, actions = [obs.astype(np.float64)], [info["features"].copy()], []
+    first_state = env.simulator_state()
+    simulator_states = None if first_state is None else [first_state]
     success = False
     for _ in range(env.spec_.episode_length):
         action = policy(obs)
@@ -54,6 +56,8 @@ def rollout(env: TaskEnv, policy: Callable[[np.ndarray], np.ndarray], seed: int)
         actions.append(np.asarray(action, dtype=np.float64))
         observations.append(obs.astype(np.float64))
         features.append(info["features"].copy())
+        if simulator_states is not None:
+            simulator_states.append(env.simulator_state())
         if info["is_success"]:
             success = True
             break
@@ -66,6 +70,7 @@ def rollout(env: TaskEnv, policy: Callable[[np.ndarray], np.ndarray], seed: int)
         placement=placement,
         actions=np.array(actions),
         observations=np.array(observations),
+        simulator_states=None if simulator_states is None else np.array(simulator_states),
         seed=seed,
         source="",
         success=success,

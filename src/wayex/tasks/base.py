@@ -128,6 +128,25 @@ class TaskEnv(gym.Env, abc.ABC):
     def current_placement(self) -> np.ndarray:
         """The placement vector of the episode under way (a copy)."""
 
+    def simulator_state(self) -> np.ndarray | None:
+        """The full simulator state of the current step as a flat vector, which
+        :meth:`restore_simulator_state` puts back; None where the family cannot restore one
+        (``wayex demo record`` keeps it with each demonstration state where it is not None)."""
+        return None
+
+    def restore_simulator_state(self, state: np.ndarray, *, placement: np.ndarray) -> tuple[np.ndarray, dict]:
+        """Reset to the episode of ``placement``, then put the simulator in ``state``: a
+        demonstration's later state becomes an episode's start (``--demo-starts``).
+
+        :param state: a vector from :meth:`simulator_state` of an env of the same task.
+        :param placement: the start/goal placement of the episode the state was recorded in.
+        :return: the observation and info of the restored state, as :meth:`reset` returns them.
+        :raises NotImplementedError: where :meth:`simulator_state` returns None.
+        """
+        raise NotImplementedError(
+            f"{self.spec_.task_id}: restoring a simulator state is implemented for the Meta-World tasks only"
+        )
+
     def set_sigma(self, sigma: float) -> None:
         """Knowledge expansion: std of the noise on the demo's placement from the next reset on.
 

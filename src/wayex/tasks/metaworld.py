@@ -38,6 +38,8 @@ FIRST_QUAT = slice(7, 11)
 SECOND_OBJECT = slice(11, 14)
 GOAL = slice(36, 39)
 OBSERVATION_SIZE = 39
+FRAME_SIZE = 18
+"""Entries of one frame of a Meta-World observation (hand, gripper, objects); it holds two, then the goal."""
 ACTION_SIZE = 4
 """Meta-World's action: hand displacement (3) and grip effort (1), each in [-1, 1]."""
 EPISODE_LENGTH = 150
@@ -321,6 +323,7 @@ class MetaWorldTaskEnv(TaskEnv):
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=self._mw.action_space.shape, dtype=np.float32)
         self._reset_space = self._mw._random_reset_space
         self._steps = 0
+        self._frame_before = np.zeros(FRAME_SIZE)
         self._seed_placement(seed)
 
     def _install_placement_guard(self) -> None:
@@ -380,12 +383,14 @@ class MetaWorldTaskEnv(TaskEnv):
             raise TaskError(f"{self.spec_.task_id}: Meta-World rejected {MAX_PLACEMENT_TRIES} placements in a row")
         self._steps = 0
         obs = np.array(obs, dtype=np.float64)  # Meta-World reuses its arrays: copy
+        self._frame_before = obs[FRAME_SIZE : 2 * FRAME_SIZE].copy()
         return obs.astype(np.float32), {"features": self.features(obs), "is_success": False}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         obs, dense, _, _, mw_info = self._mw.step(np.asarray(action, dtype=np.float32))
         self._steps += 1
         obs = np.array(obs, dtype=np.float64)
+        self._frame_before = obs[FRAME_SIZE : 2 * FRAME_SIZE].copy()
         success = bool(mw_info["success"])
         info = {
             "is_success": success,
@@ -394,6 +399,39 @@ class MetaWorldTaskEnv(TaskEnv):
         }
         truncated = (not success) and self._steps >= self.spec_.episode_length
         return obs.astype(np.float32), (0.0 if success else -1.0), success, truncated, info
+
+    def simulator_state(self) -> np.ndarray:
+        """qpos, qvel, the mocap bodies' positions and quaternions (the hand's target, which the
+        actions move), and the last observation's previous frame (Meta-World stacks two frames:
+        the current one is computed from the rest)."""
+        data = self._mw.data
+        return np.concatenate([data.qpos, data.qvel, data.mocap_pos.ravel(), data.mocap_quat.ravel(), self._frame_before])
+
+    def restore_simulator_state(self, state: np.ndarray, *, placement: np.ndarray) -> tuple[np.ndarray, dict]:
+        import mujoco
+
+        mw, data = self._mw, self._mw.data
+        sizes = (mw.model.nq, mw.model.nv, data.mocap_pos.size, data.mocap_quat.size, FRAME_SIZE)
+        state = np.asarray(state, dtype=np.float64).reshape(-1)
+        if state.size != sum(sizes):
+            raise ValueError(
+                f"{self.spec_.task_id}: a simulator state has {sum(sizes)} entries, got {state.size}: "
+                "was it recorded on another task or Meta-World version? Record the demonstration again"
+            )
+        qpos, qvel, mocap_pos, mocap_quat, before = np.split(state, np.cumsum(sizes)[:-1])
+        # the episode's own task vector first: the goal and the success test are set from it at reset
+        mw._last_rand_vec = np.asarray(placement, dtype=np.float64).copy()
+        mw.reset()
+        mw.set_state(qpos, qvel)
+        data.mocap_pos[:] = mocap_pos.reshape(data.mocap_pos.shape)
+        data.mocap_quat[:] = mocap_quat.reshape(data.mocap_quat.shape)
+        mujoco.mj_forward(mw.model, data)
+        mw._prev_obs = before.copy()
+        # [this frame, the frame before, goal]; _get_obs keeps this frame as the next one's previous
+        obs = np.array(mw._get_obs(), dtype=np.float64)
+        self._frame_before = before.copy()
+        self._steps = 0
+        return obs.astype(np.float32), {"features": self.features(obs), "is_success": False}
 
     def close(self) -> None:
         self._mw.close()

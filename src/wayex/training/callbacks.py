@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from wayex.curriculum import SigmaSchedule
+from wayex.curriculum import DemoStartSchedule, SigmaSchedule
 from wayex.io import write_text_atomic
 from wayex.reward import WaypointRewarder
 from wayex.tasks.base import TaskEnv
@@ -143,7 +143,8 @@ class EvaluationCallback(BaseCallback):
     def _on_step(self) -> bool:
         for info in self.locals["infos"]:
             episode = info.get("waypoint_episode")
-            if episode is not None:
+            # an episode started from a later demo state (--demo-starts) reached its waypoints for free
+            if episode is not None and info.get("demo_start", -1) < 0:
                 self.best_waypoint = max(self.best_waypoint, episode["best_index"])
         if self.num_timesteps - self._last_eval_step >= self.eval_freq:
             self._evaluate()
@@ -197,27 +198,36 @@ class EvaluationCallback(BaseCallback):
 
 
 class ProgressCallback(BaseCallback):
-    """A rich progress bar: steps/s, training success rate (last 25 episodes), sigma, best waypoint.
+    """A rich progress bar: steps/s, training success rate (last 25 episodes), sigma, best waypoint,
+    and with ``--demo-starts`` the demo state the episodes start from.
+
+    The success rate and best waypoint are those of the episodes that start from the start/goal;
+    episodes started from a demo state have their own success rate,
+    ``rollout/demo_start_success_rate`` in TensorBoard, beside ``wayex/demo_start``.
 
     :param total_steps: the run's budget.
     :param schedule: the knowledge-expansion state, or None.
     :param enabled: False makes it silent.
+    :param demo_starts: the demo-start curriculum, or None.
     """
 
-    def __init__(self, total_steps: int, schedule: SigmaSchedule | None, enabled: bool = True) -> None:
+    def __init__(self, total_steps: int, schedule: SigmaSchedule | None, enabled: bool = True, demo_starts: DemoStartSchedule | None = None) -> None:
         super().__init__()
         self.total_steps = total_steps
         self.schedule = schedule
         self.enabled = enabled
+        self.demo_starts = demo_starts
         self.successes: deque[bool] = deque(maxlen=25)
         self.best_waypoints: deque[int] = deque(maxlen=25)
+        self.demo_start_successes: deque[bool] = deque(maxlen=25)
         self._progress: Any = None
         self._task: Any = None
         self._rate_mark = (0.0, 0)
 
     def state_dict(self) -> dict[str, Any]:
         """The recent episodes behind the training success rate (for a checkpoint)."""
-        return {"successes": list(self.successes), "best_waypoints": list(self.best_waypoints)}
+        return {"successes": list(self.successes), "best_waypoints": list(self.best_waypoints),
+                "demo_start_successes": list(self.demo_start_successes)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Continue from :meth:`state_dict`.
@@ -226,6 +236,7 @@ class ProgressCallback(BaseCallback):
         """
         self.successes.extend(bool(x) for x in state["successes"])
         self.best_waypoints.extend(int(x) for x in state["best_waypoints"])
+        self.demo_start_successes.extend(bool(x) for x in state.get("demo_start_successes", []))
 
     def _fields(self) -> dict[str, str]:
         now, steps = time.time(), self.num_timesteps
@@ -237,6 +248,7 @@ class ProgressCallback(BaseCallback):
             "success": f"{np.mean(self.successes) if self.successes else 0.0:.2f}",
             "sigma": f"{self.schedule.sigma:.3f}" if self.schedule is not None else "-",
             "waypoint": f"{max(self.best_waypoints)}" if self.best_waypoints else "-",
+            "start": f"{self.demo_starts.start}" if self.demo_starts is not None else "-",
         }
 
     def _on_training_start(self) -> None:
@@ -251,6 +263,7 @@ class ProgressCallback(BaseCallback):
             TextColumn("success {task.fields[success]}"),
             TextColumn("sigma {task.fields[sigma]}"),
             TextColumn("waypoint {task.fields[waypoint]}"),
+            *([TextColumn("demo start {task.fields[start]}")] if self.demo_starts is not None else []),
             TimeRemainingColumn(),
         )
         self._progress.start()
@@ -259,12 +272,17 @@ class ProgressCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         for done, info in zip(self.locals["dones"], self.locals["infos"]):
-            if done:
+            if done and info.get("demo_start", -1) >= 0:
+                self.demo_start_successes.append(bool(info.get("is_success", False)))
+                self.logger.record("rollout/demo_start_success_rate", float(np.mean(self.demo_start_successes)))
+            elif done:
                 self.successes.append(bool(info.get("is_success", False)))
                 episode = info.get("waypoint_episode")
                 if episode is not None:
                     self.best_waypoints.append(episode["best_index"])
                 self.logger.record("rollout/train_success_rate", float(np.mean(self.successes)))
+        if self.demo_starts is not None:
+            self.logger.record("wayex/demo_start", self.demo_starts.start)
         if self._progress is not None and self.n_calls % 250 == 0:
             self._progress.update(self._task, completed=self.num_timesteps, **self._fields())
         return True

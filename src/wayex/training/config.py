@@ -135,6 +135,14 @@ class TrainConfig:
     """Window success rate at which sigma grows."""
     expansion_sigma_step: float = 0.001
     """sigma increment of Eq. 4."""
+    demo_starts: float = 0.0
+    """Share of the training episodes (0-1) that start from a later state of the demo, moved back towards its start as the agent learns to finish from it (a backward curriculum, Salimans and Chen 2018; not in the paper): the agent explores the demo's later moves, such as a lift after a grasp. Needs the simulator states that `wayex demo record` keeps on Meta-World tasks; 0: off, the paper (docs/design.md)."""
+    demo_start_step: int = 5
+    """--demo-starts: demo states the start moves back each time; an episode starts from one of the this many states from the start on."""
+    demo_start_window: int = 10
+    """--demo-starts: demo-start episodes whose success rate decides whether the start moves back."""
+    demo_start_min_success: float = 0.2
+    """--demo-starts: the start moves back when that window's success rate is >= this."""
     eval_freq: int = 5000
     """Evaluate every this many env steps."""
     eval_episodes: int = 10
@@ -187,6 +195,18 @@ class TrainConfig:
             raise ConfigError(
                 f"--noise-color colors SAC's sampling noise; {self.method} on {'AWAC' if method.pretraining else self.algo} "
                 "has none to color (use --algo sac, or --action-noise for TD3/DDPG)"
+            )
+        if not (0.0 <= self.demo_starts <= 1.0):
+            raise ConfigError(f"--demo-starts is a share of the training episodes, in [0, 1]; got {self.demo_starts}")
+        if self.demo_start_step < 1 or self.demo_start_window < 1 or not 0.0 <= self.demo_start_min_success <= 1.0:
+            raise ConfigError(
+                "--demo-start-step and --demo-start-window must be >= 1 and --demo-start-min-success in [0, 1]; got "
+                f"{self.demo_start_step}, {self.demo_start_window} and {self.demo_start_min_success}"
+            )
+        if self.demo_starts > 0 and spec is not None and spec.family != "metaworld":
+            raise ConfigError(
+                f"--demo-starts restores the demo's simulator states, which only the Meta-World tasks can do; "
+                f"{self.task!r} is a {spec.family} task"
             )
         if self.observe_waypoints and not method.uses_waypoints:
             raise ConfigError(f"--observe-waypoints needs a waypoint rewarder, and {self.method} has none (use --method wayex)")

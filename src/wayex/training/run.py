@@ -21,7 +21,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from wayex.algorithms.buffer_growth import grow_replay_buffer
 from wayex.algorithms.demo_transitions import check_demonstrations
-from wayex.curriculum import ExpansionConfig, KnowledgeExpansionCallback, SigmaSchedule
+from wayex.curriculum import DemoStartConfig, DemoStartSchedule, ExpansionConfig, KnowledgeExpansionCallback, SigmaSchedule
 from wayex.demo import Demonstration, load_demos, save_demos
 from wayex.errors import ConfigError, DemoError, RunFolderError
 from wayex.experts import record_demos
@@ -31,7 +31,7 @@ from wayex.methods import (
 )
 from wayex.reward import WaypointRewarder
 from wayex.tasks import get_task
-from wayex.wrappers import WaypointObservationPolicy
+from wayex.wrappers import DemoStartWrapper, WaypointObservationPolicy
 from wayex.training.callbacks import CheckpointCallback, EvaluationCallback, ProgressCallback, WaypointLoggingCallback
 import wayex.training.checkpoint as ckpt
 from wayex.training.checkpoint import (
@@ -98,6 +98,38 @@ def resolve_demos(config: TrainConfig) -> tuple[Demonstration, list[Demonstratio
     if demo.placement is None:
         raise DemoError(f"{config.demo or 'the recorded demo'}: demonstration {config.demo_index} has no start/goal placement, which training needs")
     return demo, demos[:wanted]
+
+
+def demo_start_schedule(config: TrainConfig, demo: Demonstration, env: Any) -> DemoStartSchedule | None:
+    """The run's demo-start curriculum (``--demo-starts``), or None where it is off.
+
+    :param config: the run's config.
+    :param demo: the demonstration that gives the start/goal.
+    :param env: the training task env.
+    :raises DemoError: if the demo cannot give the env its states.
+    """
+    if config.demo_starts <= 0:
+        return None
+    probe = env.simulator_state()
+    if probe is None:
+        raise ConfigError(f"--demo-starts: {config.task!r} cannot restore a simulator state (the Meta-World tasks can)")
+    if demo.simulator_states is None:
+        raise DemoError(
+            f"--demo-starts needs the demo's simulator states, and this demo has none (it holds {demo.source!r} "
+            f"states): record one with `wayex demo record {config.task}`, or leave --demo out to record it"
+        )
+    if demo.simulator_states.shape[1] != probe.size:
+        raise DemoError(
+            f"--demo-starts: the demo's simulator states have {demo.simulator_states.shape[1]} entries, "
+            f"{config.task!r} has {probe.size}: it was recorded on another task or version; record it again"
+        )
+    return DemoStartSchedule(
+        DemoStartConfig(
+            probability=config.demo_starts, step=config.demo_start_step,
+            window_episodes=config.demo_start_window, min_success_rate=config.demo_start_min_success,
+        ),
+        num_states=demo.num_states,
+    )
 
 
 def build_rewarder(config: TrainConfig, demo: Demonstration) -> WaypointRewarder:
@@ -349,6 +381,7 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
             demos, obs_shape=train_env.observation_space.shape,
             action_dim=int(np.prod(train_env.action_space.shape)), method=method.name,
         )
+    starts = demo_start_schedule(config, demo, train_env)  # refuse a demo without states before anything is written
     if config.torch_threads is not None:
         th.set_num_threads(config.torch_threads)
     if checkpoint is None:
@@ -372,7 +405,8 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
     ) if config.expansion else None
     if method.uses_waypoints:
         rewarder = build_rewarder(config, demo)
-    wrapped = wrap_env(method, train_env, spec, rewarder, observe_waypoints=config.observe_waypoints)
+    task_view: Any = train_env if starts is None else DemoStartWrapper(train_env, demo, starts, seed=config.seed + 2)
+    wrapped = wrap_env(method, task_view, spec, rewarder, observe_waypoints=config.observe_waypoints)
     vec_env = DummyVecEnv([lambda: Monitor(wrapped)])
     model: Any
     if checkpoint is None:
@@ -412,7 +446,7 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
         rewarder=rewarder if rewarder is not None else build_rewarder(config, demo),
         on_best=save_best,
     )
-    progress = ProgressCallback(config.steps, schedule, enabled=config.progress)
+    progress = ProgressCallback(config.steps, schedule, enabled=config.progress, demo_starts=starts)
     task_env = train_env.unwrapped
 
     def save_checkpoint() -> None:
@@ -421,6 +455,8 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
             "evaluation": evaluation.state_dict(),
             "progress": progress.state_dict(),
         }
+        if isinstance(task_view, DemoStartWrapper):
+            state["demo_starts"] = {"schedule": task_view.schedule.state_dict(), "rng": task_view.rng.bit_generator.state}
         write_checkpoint(run_dir, model=model, rewarder=rewarder, schedule=schedule, state=state)
 
     checkpointer = CheckpointCallback(save=save_checkpoint, every=config.checkpoint_freq, evaluation=evaluation)
@@ -435,6 +471,9 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
         evaluation.load_state_dict(state["evaluation"])
         _forget_stale_best(run_dir, evaluation)
         progress.load_state_dict(state["progress"])
+        if isinstance(task_view, DemoStartWrapper) and "demo_starts" in state:
+            task_view.schedule.load_state_dict(state["demo_starts"]["schedule"])
+            task_view.rng.bit_generator.state = state["demo_starts"]["rng"]
         # last before learn(): its first reset draws the placement from the restored generator
         restore_rng(state["rng"], task_env=task_env, model=model)
     aborted = False

@@ -1,0 +1,72 @@
+"""``--demo-starts``: training episodes from later demo states (a backward curriculum, not in the paper)."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from wayex.cli import main
+from wayex.demo import Demonstration, load_demos, save_demos
+from wayex.errors import ConfigError, DemoError
+from wayex.experts import record_demos
+from wayex.training import TrainConfig, resume_run, train
+from wayex.training.checkpoint import find_checkpoint
+
+TINY = dict(learning_starts=160, waypoint_warmup_steps=50, eval_freq=200, eval_episodes=1, batch_size=32,
+            net_arch=(32, 32), progress=False, buffer_size=2000, torch_threads=1)
+
+
+@pytest.mark.integration
+def test_demo_start_episodes_move_the_start_back_are_not_counted_by_expansion_and_resume(tmp_path):
+    out = tmp_path / "run"
+    # every episode starts from a demo state, and every window of one episode moves the start back
+    config = TrainConfig(out=str(out), steps=400, seed=1, demo_starts=1.0, demo_start_window=1, demo_start_min_success=0.0,
+                         expansion_window=1, expansion_min_success=0.0, keep_checkpoint=True, **TINY)
+    train(config)
+    demo_states = load_demos(out / "demo.npz")[0].num_states
+    state = find_checkpoint(out).read_state()["demo_starts"]
+    first = state["schedule"]
+    assert first["episodes"] >= 2 and first["start"] == max(0, demo_states - 1 - 5 * (1 + first["episodes"]))
+    # knowledge expansion saw no episode: each started from a demo state, not from the start/goal
+    assert json.loads((out / "curriculum_state.json").read_text())["episodes"] == 0
+    rows = list(csv.DictReader(open(out / "evaluations.csv")))
+    assert {row["best_waypoint"] for row in rows} == {"-1"}  # a demo start's waypoints came for free
+    resumed = resume_run(out, steps=700)
+    assert resumed.resumed_from_step == 400 and int(resumed.evaluations[-1]["timesteps"]) == 700
+    after = find_checkpoint(out).read_state()["demo_starts"]["schedule"]
+    assert after["episodes"] > first["episodes"] and after["start"] <= first["start"]
+
+
+@pytest.mark.integration
+def test_the_cli_trains_with_demo_starts_and_saves_them_in_the_config(tmp_path):
+    out = tmp_path / "cli"
+    assert main(["train", "door-open", "--steps", "300", "--demo-starts", "0.5", "--demo-start-step", "3", "--out", str(out),
+                 "--learning-starts", "160", "--eval-freq", "300", "--eval-episodes", "1", "--batch-size", "32",
+                 "--net-arch", "32", "32", "--no-progress", "--torch-threads", "1"]) == 0
+    text = (out / "config.yaml").read_text()
+    assert "demo_starts: 0.5" in text and "demo_start_step: 3" in text
+    assert (out / "model.zip").is_file()
+
+
+def test_demo_starts_are_refused_where_they_cannot_work(tmp_path):
+    with pytest.raises(ConfigError, match="only the Meta-World tasks"):
+        TrainConfig(task="pick-and-place", demo_starts=0.5)
+    with pytest.raises(ConfigError, match=r"in \[0, 1\]"):
+        TrainConfig(demo_starts=1.5)
+    with pytest.raises(ConfigError, match="--demo-start-step"):
+        TrainConfig(demo_starts=0.5, demo_start_step=0)
+
+
+@pytest.mark.integration
+def test_a_demo_file_without_simulator_states_is_refused_before_anything_is_written(tmp_path):
+    recorded = record_demos("door-open", episodes=1, seed=0)[0]
+    bare = Demonstration.from_states(recorded.states, task="door-open", placement=recorded.placement)
+    save_demos(tmp_path / "bare.npz", [bare])
+    out = tmp_path / "run"
+    with pytest.raises(DemoError, match="simulator states.*wayex demo record door-open"):
+        train(TrainConfig(out=str(out), steps=300, demo=str(tmp_path / "bare.npz"), demo_starts=0.5, **TINY))
+    assert not out.exists()
+    np.testing.assert_array_equal(bare.states, recorded.states)
