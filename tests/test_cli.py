@@ -29,6 +29,7 @@ def test_demo_info_names_every_feature(demo_file):
     result = wayex("demo", "info", str(demo_file))
     assert result.returncode == 0, result.stderr
     assert "demos:       2" in result.stdout and "hand_minus_handle_x" in result.stdout and "gripper_opening" in result.stdout
+    assert result.stdout.count("with actions and simulator states (--demo-starts)") == 2
 
 
 def test_train_then_eval(tmp_path, demo_file):

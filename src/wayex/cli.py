@@ -36,6 +36,8 @@ def _cmd_demo_info(args: argparse.Namespace) -> int:
         print(f"  [{i}] {name:24s} start {column[0]: .4f}  goal {column[-1]: .4f}")
     for i, demo in enumerate(demos):
         actions = "with actions" if demo.actions is not None else "states only"
+        if demo.simulator_states is not None:
+            actions += " and simulator states (--demo-starts)"
         placement = "none" if demo.placement is None else " ".join(f"{x:.4f}" for x in demo.placement)
         print(f"demo {i}: {demo.num_states} states, seed {demo.seed}, success {demo.success}, {actions}, "
               f"source {demo.source}, placement [{placement}]")

@@ -23,7 +23,7 @@ from wayex.tasks.metaworld import door_open_features  # noqa: E402
 
 pytestmark = [pytest.mark.integration, pytest.mark.filterwarnings("ignore::UserWarning")]
 
-FIELDS = ("states", "observations", "actions", "placement")
+FIELDS = ("states", "observations", "actions", "placement", "simulator_states")
 
 
 @pytest.fixture(autouse=True)

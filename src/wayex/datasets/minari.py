@@ -4,7 +4,8 @@ A Minari episode holds T + 1 observations and T actions, rewards, terminations a
 wayex writes each demonstration as one episode in wayex's own convention: reward -1 per step and
 0 on a successful last step, which terminates; an episode that did not succeed ends in a
 truncation. ``infos["features"]`` holds the demo's states and ``infos["is_success"]`` the success
-flag of each state. What Minari has no place for (task id, feature names, each demo's placement,
+flag of each state, and ``infos["simulator_state"]`` the simulator states where the demo has them
+(``--demo-starts``). What Minari has no place for (task id, feature names, each demo's placement,
 seed and source) goes in the dataset's metadata under the key ``"wayex"``, as JSON, whose floats
 round-trip exactly, so an export followed by an import gives back the same demonstrations.
 
@@ -105,7 +106,8 @@ def _episode_buffer(minari: ModuleType, demo: Demonstration) -> Any:
         rewards=rewards.tolist(),
         terminations=(last & demo.success).tolist(),
         truncations=(last & (not demo.success)).tolist(),
-        infos={"features": demo.states, "is_success": is_success},
+        infos={"features": demo.states, "is_success": is_success}
+        | ({} if demo.simulator_states is None else {"simulator_state": demo.simulator_states}),
     )
 
 
@@ -322,6 +324,7 @@ def _wayex_episodes(
             placement=None if placement is None else np.asarray(placement, dtype=np.float64),
             actions=np.asarray(episode.actions, dtype=np.float64),
             observations=np.asarray(episode.observations, dtype=np.float64),
+            simulator_states=np.asarray(infos["simulator_state"], dtype=np.float64) if "simulator_state" in infos else None,
             seed=record.get("seed"),
             source=str(record.get("source", "unknown")),
             success=bool(record.get("success", True)),
