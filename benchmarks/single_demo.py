@@ -33,6 +33,10 @@ VARIANTS = {
     # as above, and a state just outside its nearest box scores r(t) - 5 per box-width instead of the far value
     "wayex-observe-slope": ["--method", "wayex", "--target", "bound", "--observe-waypoints", "--threshold-steps", "next",
                             "--initial-threshold", "0.02", "--near-value-slope", "5"],
+    # half the training episodes start from a later demo state, moved back as the agent learns to finish
+    # (a backward curriculum; Meta-World tasks, not in the paper): with the waypoint reward, and without it
+    "wayex-demo-starts": ["--method", "wayex", "--target", "bound", "--demo-starts", "0.5"],
+    "sac-sparse-demo-starts": ["--method", "sac-sparse", "--demo-starts", "0.5"],
     "sac-sparse": ["--method", "sac-sparse"],
     "sac-dense": ["--method", "sac-dense"],
     "her": ["--method", "her"],
@@ -106,6 +110,7 @@ def collect(root: Path, task: str, variants: list[str], seeds: list[int]) -> dic
                 "success_sigma": [r["success_sigma"] for r in rows],
                 "sigma": [r["sigma"] for r in rows],
                 "best_waypoint": [int(r["best_waypoint"]) for r in rows],
+                "eval_mean_best_waypoint": [r.get("eval_mean_best_waypoint") for r in rows],
                 "steps_to_80pct_demo": steps_to_success(rows, 0.8),
                 "final_success_demo": rows[-1]["success_demo"],
                 "wall_time_s": rows[-1]["wall_time"],
