@@ -34,6 +34,8 @@ def test_demo_start_episodes_move_the_start_back_are_not_counted_by_expansion_an
     assert json.loads((out / "curriculum_state.json").read_text())["episodes"] == 0
     rows = list(csv.DictReader(open(out / "evaluations.csv")))
     assert {row["best_waypoint"] for row in rows} == {"-1"}  # a demo start's waypoints came for free
+    starts = [int(row["demo_start"]) for row in rows]
+    assert starts[0] == demo_states - 1 - 5 and starts[-1] == first["start"] and starts == sorted(starts, reverse=True)
     resumed = resume_run(out, steps=700)
     assert resumed.resumed_from_step == 400 and int(resumed.evaluations[-1]["timesteps"]) == 700
     after = find_checkpoint(out).read_state()["demo_starts"]["schedule"]

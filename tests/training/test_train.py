@@ -32,7 +32,8 @@ def test_run_folder_has_every_output(wayex_run):
     rows = list(csv.DictReader(open(wayex_run.run_dir / "evaluations.csv")))
     assert [int(r["timesteps"]) for r in rows] == [0, 150, 300]
     assert set(rows[0]) == {"timesteps", "success_demo", "success_sigma", "mean_return", "sigma", "best_waypoint",
-                            "eval_best_waypoint", "eval_mean_best_waypoint", "wall_time"}
+                            "eval_best_waypoint", "eval_mean_best_waypoint", "wall_time", "demo_start"}
+    assert {row["demo_start"] for row in rows} == {""}  # no --demo-starts
     for row in rows:  # an episode starts at the demo's start, in waypoint 0's box
         assert int(row["eval_best_waypoint"]) >= 0 and 0 <= float(row["eval_mean_best_waypoint"]) <= int(row["eval_best_waypoint"])
     summary = json.loads((wayex_run.run_dir / "summary.json").read_text())

@@ -23,11 +23,13 @@ from wayex.training.plots import plot_learning_curve
 
 EVAL_COLUMNS = (
     "timesteps", "success_demo", "success_sigma", "mean_return", "sigma", "best_waypoint",
-    "eval_best_waypoint", "eval_mean_best_waypoint", "wall_time",
+    "eval_best_waypoint", "eval_mean_best_waypoint", "wall_time", "demo_start",
 )
 """``evaluations.csv``'s columns. ``best_waypoint``: the highest waypoint box a training episode has
 entered so far; ``eval_best_waypoint`` / ``eval_mean_best_waypoint``: the highest one this
-evaluation's episodes at the demo's start/goal entered, and its mean over them (-1: none)."""
+evaluation's episodes at the demo's start/goal entered, and its mean over them (-1: none);
+``demo_start``: with ``--demo-starts``, the demo state the curriculum starts its episodes from
+(empty without)."""
 
 
 def evaluation_rank(row: dict[str, float]) -> tuple[float, float]:
@@ -65,6 +67,7 @@ class EvaluationCallback(BaseCallback):
     :param on_best: called with the row after an evaluation that ranks above every earlier one
         (:func:`evaluation_rank`; the first evaluation always does), after ``on_evaluation``:
         it saves the best policy.
+    :param demo_starts: the demo-start curriculum (``--demo-starts``), whose start each row records; or None.
     """
 
     def __init__(
@@ -83,9 +86,11 @@ class EvaluationCallback(BaseCallback):
         policy: Any = None,
         rewarder: WaypointRewarder | None = None,
         on_best: Callable[[dict[str, float]], None] | None = None,
+        demo_starts: DemoStartSchedule | None = None,
     ) -> None:
         super().__init__()
         self.rewarder = rewarder
+        self.demo_starts = demo_starts
         self.on_best = on_best
         self.best_row: dict[str, float] | None = None
         self.eval_policy = policy
@@ -175,6 +180,7 @@ class EvaluationCallback(BaseCallback):
             "eval_best_waypoint": at_demo.best_waypoint,
             "eval_mean_best_waypoint": round(at_demo.mean_best_waypoint, 2),
             "wall_time": round(self._elapsed_before + time.time() - self._start, 2),
+            "demo_start": self.demo_starts.start if self.demo_starts is not None else None,
         }
         self.rows.append(row)
         self.logger.record("eval/success_demo", at_demo.success_rate)

@@ -138,7 +138,7 @@ class TrainConfig:
     demo_starts: float = 0.0
     """Share of the training episodes (0-1) that start from a later state of the demo, moved back towards its start as the agent learns to finish from it (a backward curriculum, Salimans and Chen 2018; not in the paper): the agent explores the demo's later moves, such as a lift after a grasp. Needs the simulator states that `wayex demo record` keeps on Meta-World tasks; 0: off, the paper (docs/design.md)."""
     demo_start_step: int = 5
-    """--demo-starts: demo states the start moves back each time; an episode starts from one of the this many states from the start on."""
+    """--demo-starts: demo states the start moves back each time; an episode starts from one of this many states from the start on."""
     demo_start_window: int = 10
     """--demo-starts: demo-start episodes whose success rate decides whether the start moves back."""
     demo_start_min_success: float = 0.2

@@ -17,7 +17,8 @@ def read_evaluations(path: str | Path) -> list[dict[str, float]]:
 
 def plot_learning_curve(evaluations_csv: str | Path, out_png: str | Path, *, title: str = "") -> None:
     """Success rate (demo start/goal and current sigma) and sigma against env steps, and below it
-    how far along the demo the runs got (waypoint index), as a PNG.
+    how far along the demo the runs got (waypoint index) and, with ``--demo-starts``, the demo
+    state the curriculum starts training episodes from, as a PNG.
 
     :param evaluations_csv: a run's ``evaluations.csv``.
     :param out_png: where to write the figure (atomically).
@@ -49,6 +50,9 @@ def plot_learning_curve(evaluations_csv: str | Path, out_png: str | Path, *, tit
         ("eval_mean_best_waypoint", "evaluation: mean of episodes' best", dict(marker="s")),
     ):
         reach.plot(steps, [r.get(key, math.nan) for r in rows], label=label, **style)
+    starts = [r.get("demo_start", math.nan) for r in rows]
+    if any(math.isfinite(x) for x in starts):  # --demo-starts: where its training episodes start
+        reach.plot(steps, starts, label="demo start of training episodes", color="green", drawstyle="steps-post")
     reach.set_xlabel("environment steps")
     reach.set_ylabel("waypoint box entered")
     reach.grid(alpha=0.3)

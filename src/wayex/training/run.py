@@ -445,6 +445,7 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
         # a method without waypoints is measured against the demo's boxes as they start (none grows)
         rewarder=rewarder if rewarder is not None else build_rewarder(config, demo),
         on_best=save_best,
+        demo_starts=starts,
     )
     progress = ProgressCallback(config.steps, schedule, enabled=config.progress, demo_starts=starts)
     task_env = train_env.unwrapped
