@@ -72,3 +72,28 @@ def test_a_demo_file_without_simulator_states_is_refused_before_anything_is_writ
         train(TrainConfig(out=str(out), steps=300, demo=str(tmp_path / "bare.npz"), demo_starts=0.5, **TINY))
     assert not out.exists()
     np.testing.assert_array_equal(bare.states, recorded.states)
+
+
+def test_the_progress_callback_keeps_demo_start_episodes_apart():
+    from types import SimpleNamespace
+
+    from stable_baselines3.common.logger import Logger
+
+    from wayex.curriculum import DemoStartConfig, DemoStartSchedule
+    from wayex.training.callbacks import ProgressCallback
+
+    schedule = DemoStartSchedule(DemoStartConfig(probability=0.5), num_states=30)
+    callback = ProgressCallback(100, None, enabled=False, demo_starts=schedule)
+    callback.model = SimpleNamespace(logger=Logger(folder=None, output_formats=[]))
+    callback.locals = {"dones": [True, True, False], "infos": [
+        {"demo_start": 26, "is_success": True, "waypoint_episode": {"best_index": 29}},
+        {"demo_start": -1, "is_success": False, "waypoint_episode": {"best_index": 7}},
+        {"demo_start": 27},
+    ]}
+    callback._on_step()
+    assert list(callback.successes) == [False] and list(callback.best_waypoints) == [7]
+    assert list(callback.demo_start_successes) == [True]
+    logged = callback.model.logger.name_to_value
+    assert logged["rollout/demo_start_success_rate"] == 1.0 and logged["rollout/train_success_rate"] == 0.0
+    assert logged["wayex/demo_start"] == 24
+    assert callback.state_dict()["demo_start_successes"] == [True]
