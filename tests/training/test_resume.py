@@ -97,7 +97,8 @@ def test_rng_state_round_trips(point_env):
 
 def _rows(run_dir: Path) -> list[dict[str, float]]:
     with open(run_dir / "evaluations.csv", newline="") as handle:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(handle)]
+        # an empty cell is a column the run has no value for (demo_start without --demo-starts)
+        return [{k: float(v) for k, v in row.items() if v != ""} for row in csv.DictReader(handle)]
 
 
 def _start_training(out: Path, steps: int, *extra: str) -> subprocess.Popen:
@@ -186,7 +187,7 @@ def test_a_run_killed_before_its_first_checkpoint_starts_again_in_its_folder(tmp
     assert find_checkpoint(out) is None
     # the run's own demo is the one it starts again with (not one recorded anew from config.demo)
     demo = load_demos(out / "demo.npz")[0]
-    shorter = dataclasses.replace(demo, states=demo.states[:-5], actions=None, observations=None)
+    shorter = dataclasses.replace(demo, states=demo.states[:-5], actions=None, observations=None, simulator_states=None)
     save_demos(out / "demo.npz", [shorter])
     result = resume_run(out)
     assert result.resumed_from_step is None and not result.already_finished
