@@ -182,6 +182,12 @@ class DemoStartSchedule:
         self.last_window_success_rate = float(state["last_window_success_rate"])
 
 
+def started_from_demo(info: dict[str, Any]) -> bool:
+    """Whether a step's ``info`` is of an episode that :class:`~wayex.wrappers.DemoStartWrapper`
+    started from a demo state (its ``info["demo_start"]`` is the state's index, -1 otherwise)."""
+    return info.get("demo_start", -1) >= 0
+
+
 class KnowledgeExpansionCallback(BaseCallback):
     """Applies :class:`SigmaSchedule` to the training envs (``set_sigma``) as episodes end.
 
@@ -203,7 +209,7 @@ class KnowledgeExpansionCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         for done, info in zip(self.locals["dones"], self.locals["infos"]):
-            if done and info.get("demo_start", -1) >= 0:
+            if done and started_from_demo(info):
                 continue  # started from a demo state (--demo-starts): says nothing of the start/goal
             if done and self.schedule.record(bool(info.get("is_success", False))):
                 self.training_env.env_method("set_sigma", self.schedule.sigma)

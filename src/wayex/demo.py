@@ -24,7 +24,7 @@ import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -52,6 +52,20 @@ def _check_finite(name: str, array: np.ndarray | None, where: str) -> None:
     if array is not None and not np.all(np.isfinite(array)):
         bad = int(np.argwhere(~np.isfinite(array))[0][0])
         raise DemoError(f"{where}: {name} contain NaN or inf (first at row {bad}); re-record or clean the demonstration")
+
+
+def _per_step_array(name: str, values: Any, *, rows: int, shape: str, where: str) -> np.ndarray | None:
+    """``values`` as a finite float64 array of ``rows`` rows (one per step or state), or None if it is None.
+
+    :raises DemoError: naming the expected ``shape`` where it is not 2-D with ``rows`` rows, or not finite.
+    """
+    if values is None:
+        return None
+    array = np.asarray(values, dtype=np.float64)
+    if array.ndim != 2 or array.shape[0] != rows:
+        raise DemoError(f"{where}: {name} must have shape {shape}, got {array.shape}")
+    _check_finite(name, array, where)
+    return array
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -102,24 +116,11 @@ class Demonstration:
             placement = np.asarray(self.placement, dtype=np.float64).reshape(-1)
             _check_finite("placement", placement, where)
             object.__setattr__(self, "placement", placement)
-        if self.actions is not None:
-            actions = np.asarray(self.actions, dtype=np.float64)
-            if actions.ndim != 2 or actions.shape[0] != states.shape[0] - 1:
-                raise DemoError(f"{where}: actions must have shape (T={states.shape[0] - 1}, A), got {actions.shape}")
-            _check_finite("actions", actions, where)
-            object.__setattr__(self, "actions", actions)
-        if self.observations is not None:
-            observations = np.asarray(self.observations, dtype=np.float64)
-            if observations.ndim != 2 or observations.shape[0] != states.shape[0]:
-                raise DemoError(f"{where}: observations must have shape (T+1={states.shape[0]}, O), got {observations.shape}")
-            _check_finite("observations", observations, where)
-            object.__setattr__(self, "observations", observations)
-        if self.simulator_states is not None:
-            simulator_states = np.asarray(self.simulator_states, dtype=np.float64)
-            if simulator_states.ndim != 2 or simulator_states.shape[0] != states.shape[0]:
-                raise DemoError(f"{where}: simulator_states must have shape (T+1={states.shape[0]}, S), got {simulator_states.shape}")
-            _check_finite("simulator_states", simulator_states, where)
-            object.__setattr__(self, "simulator_states", simulator_states)
+        steps = states.shape[0]
+        for name, rows, shape in (("actions", steps - 1, f"(T={steps - 1}, A)"),
+                                  ("observations", steps, f"(T+1={steps}, O)"),
+                                  ("simulator_states", steps, f"(T+1={steps}, S)")):
+            object.__setattr__(self, name, _per_step_array(name, getattr(self, name), rows=rows, shape=shape, where=where))
 
     @classmethod
     def from_states(
@@ -314,11 +315,10 @@ def load_demos(path: str | Path, *, task_id: str | None = None, feature_names: S
     actions, observations = contents.get("actions"), contents.get("observations")
     if actions is not None and (actions.ndim != 2 or actions.shape[0] != int((lengths - 1).sum())):
         raise DemoError(f"{where}: actions of shape {actions.shape} do not match the demonstrations' lengths")
-    if observations is not None and (observations.ndim != 2 or observations.shape[0] != states.shape[0]):
-        raise DemoError(f"{where}: observations of shape {observations.shape} do not match the {states.shape[0]} states")
     simulator_states = contents.get("simulator_states")
-    if simulator_states is not None and (simulator_states.ndim != 2 or simulator_states.shape[0] != states.shape[0]):
-        raise DemoError(f"{where}: simulator states of shape {simulator_states.shape} do not match the {states.shape[0]} states")
+    for key, per_state in (("observations", observations), ("simulator_states", simulator_states)):
+        if per_state is not None and (per_state.ndim != 2 or per_state.shape[0] != states.shape[0]):
+            raise DemoError(f"{where}: {key.replace('_', ' ')} of shape {per_state.shape} do not match the {states.shape[0]} states")
     demos = []
     for i in range(n):
         s, e = state_starts[i], state_starts[i + 1]

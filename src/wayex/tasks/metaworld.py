@@ -323,7 +323,7 @@ class MetaWorldTaskEnv(TaskEnv):
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=self._mw.action_space.shape, dtype=np.float32)
         self._reset_space = self._mw._random_reset_space
         self._steps = 0
-        self._frame_before = np.zeros(FRAME_SIZE)
+        self._last_obs = np.zeros(OBSERVATION_SIZE)  # float64, never handed out: the frame stack of simulator_state
         self._seed_placement(seed)
 
     def _install_placement_guard(self) -> None:
@@ -383,14 +383,14 @@ class MetaWorldTaskEnv(TaskEnv):
             raise TaskError(f"{self.spec_.task_id}: Meta-World rejected {MAX_PLACEMENT_TRIES} placements in a row")
         self._steps = 0
         obs = np.array(obs, dtype=np.float64)  # Meta-World reuses its arrays: copy
-        self._frame_before = obs[FRAME_SIZE : 2 * FRAME_SIZE].copy()
+        self._last_obs = obs
         return obs.astype(np.float32), {"features": self.features(obs), "is_success": False}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         obs, dense, _, _, mw_info = self._mw.step(np.asarray(action, dtype=np.float32))
         self._steps += 1
         obs = np.array(obs, dtype=np.float64)
-        self._frame_before = obs[FRAME_SIZE : 2 * FRAME_SIZE].copy()
+        self._last_obs = obs
         success = bool(mw_info["success"])
         info = {
             "is_success": success,
@@ -405,7 +405,7 @@ class MetaWorldTaskEnv(TaskEnv):
         actions move), and the last observation's previous frame (Meta-World stacks two frames:
         the current one is computed from the rest)."""
         data = self._mw.data
-        return np.concatenate([data.qpos, data.qvel, data.mocap_pos.ravel(), data.mocap_quat.ravel(), self._frame_before])
+        return np.concatenate([data.qpos, data.qvel, data.mocap_pos.ravel(), data.mocap_quat.ravel(), self._last_obs[FRAME_SIZE : 2 * FRAME_SIZE]])
 
     def restore_simulator_state(self, state: np.ndarray, *, placement: np.ndarray) -> tuple[np.ndarray, dict]:
         import mujoco
@@ -429,7 +429,7 @@ class MetaWorldTaskEnv(TaskEnv):
         mw._prev_obs = before.copy()
         # [this frame, the frame before, goal]; _get_obs keeps this frame as the next one's previous
         obs = np.array(mw._get_obs(), dtype=np.float64)
-        self._frame_before = before.copy()
+        self._last_obs = obs
         self._steps = 0
         return obs.astype(np.float32), {"features": self.features(obs), "is_success": False}
 

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from wayex.curriculum import DemoStartSchedule, SigmaSchedule
+from wayex.curriculum import DemoStartSchedule, SigmaSchedule, started_from_demo
 from wayex.io import write_text_atomic
 from wayex.reward import WaypointRewarder
 from wayex.tasks.base import TaskEnv
@@ -149,7 +149,7 @@ class EvaluationCallback(BaseCallback):
         for info in self.locals["infos"]:
             episode = info.get("waypoint_episode")
             # an episode started from a later demo state (--demo-starts) reached its waypoints for free
-            if episode is not None and info.get("demo_start", -1) < 0:
+            if episode is not None and not started_from_demo(info):
                 self.best_waypoint = max(self.best_waypoint, episode["best_index"])
         if self.num_timesteps - self._last_eval_step >= self.eval_freq:
             self._evaluate()
@@ -278,7 +278,7 @@ class ProgressCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         for done, info in zip(self.locals["dones"], self.locals["infos"]):
-            if done and info.get("demo_start", -1) >= 0:
+            if done and started_from_demo(info):
                 self.demo_start_successes.append(bool(info.get("is_success", False)))
                 self.logger.record("rollout/demo_start_success_rate", float(np.mean(self.demo_start_successes)))
             elif done:
