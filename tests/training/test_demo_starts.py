@@ -97,3 +97,21 @@ def test_the_progress_callback_keeps_demo_start_episodes_apart():
     assert logged["rollout/demo_start_success_rate"] == 1.0 and logged["rollout/train_success_rate"] == 0.0
     assert logged["wayex/demo_start"] == 24
     assert callback.state_dict()["demo_start_successes"] == [True]
+
+
+def test_the_progress_bar_shows_the_demo_start():
+    # rich's add_task takes a `start` argument of its own: a field of that name once crashed the bar.
+    import io
+
+    from rich.console import Console
+
+    from wayex.curriculum import DemoStartConfig, DemoStartSchedule
+    from wayex.training.callbacks import ProgressCallback
+
+    schedule = DemoStartSchedule(DemoStartConfig(probability=0.5), num_states=30)
+    callback = ProgressCallback(100, None, enabled=True, demo_starts=schedule)
+    callback._on_training_start()
+    screen = io.StringIO()
+    Console(file=screen, width=200).print(callback._progress.make_tasks_table(callback._progress.tasks))
+    callback._on_training_end()
+    assert "demo start 24" in screen.getvalue()

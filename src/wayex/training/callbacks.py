@@ -254,7 +254,7 @@ class ProgressCallback(BaseCallback):
             "success": f"{np.mean(self.successes) if self.successes else 0.0:.2f}",
             "sigma": f"{self.schedule.sigma:.3f}" if self.schedule is not None else "-",
             "waypoint": f"{max(self.best_waypoints)}" if self.best_waypoints else "-",
-            "start": f"{self.demo_starts.start}" if self.demo_starts is not None else "-",
+            "demo_start": f"{self.demo_starts.start}" if self.demo_starts is not None else "-",
         }
 
     def _on_training_start(self) -> None:
@@ -269,7 +269,7 @@ class ProgressCallback(BaseCallback):
             TextColumn("success {task.fields[success]}"),
             TextColumn("sigma {task.fields[sigma]}"),
             TextColumn("waypoint {task.fields[waypoint]}"),
-            *([TextColumn("demo start {task.fields[start]}")] if self.demo_starts is not None else []),
+            *([TextColumn("demo start {task.fields[demo_start]}")] if self.demo_starts is not None else []),
             TimeRemainingColumn(),
         )
         self._progress.start()
