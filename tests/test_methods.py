@@ -45,9 +45,10 @@ def test_unknown_method_and_wrong_algo_or_demo_count_are_refused_with_the_fix():
         (dict(target="reward", algo="tqc", seed=3), "door-open__wayex-reward-tqc__s3"),
         (dict(method="sac-mcac", demos=1), "door-open__sac-mcac-d1__s0"),
         (dict(method="her", seed=1), "door-open__her__s1"),
+        (dict(method="sac-sparse", demo_starts=0.25), "door-open__sac-sparse-ds0.25__s0"),
     ],
 )
-def test_run_names_say_method_reading_algorithm_and_demos(kwargs, name):
+def test_run_names_say_method_reading_algorithm_demos_and_demo_starts(kwargs, name):
     assert TrainConfig(**kwargs).run_name == name
 
 

@@ -259,10 +259,14 @@ class TrainConfig:
         """Deterministic name: ``<task>__<method tag>__s<seed>``.
 
         The tag is ``wayex-<target>[-<algo>]`` for WayEx (the algorithm only when not SAC),
-        ``<method>-d<demos>`` for the methods that learn from demo transitions, the method otherwise.
+        ``<method>-d<demos>`` for the methods that learn from demo transitions, the method otherwise,
+        and ends in ``-ds<p>`` with ``--demo-starts p``, so that runs with and without the
+        curriculum do not share a folder.
 
         >>> TrainConfig(method="awac", demos=100, seed=2).run_name
         'door-open__awac-d100__s2'
+        >>> TrainConfig(task="assembly", demo_starts=0.5).run_name
+        'assembly__wayex-bound-ds0.5__s0'
         """
         from wayex.methods import get_method
 
@@ -273,6 +277,8 @@ class TrainConfig:
             tag = f"{self.method}-d{self.demos}"
         else:
             tag = self.method
+        if self.demo_starts > 0:
+            tag += f"-ds{self.demo_starts:g}"
         return f"{self.task.replace('/', '_')}__{tag}__s{self.seed}"
 
     def to_dict(self) -> dict[str, Any]:
