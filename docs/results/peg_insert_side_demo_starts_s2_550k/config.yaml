@@ -6,7 +6,7 @@ demos: 1
 demo: null
 demo_index: 0
 demo_seed: null
-steps: 450000
+steps: 550000
 seed: 2
 target: bound
 out: runs/peg_demo_starts_s2_to250k
