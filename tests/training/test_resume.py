@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import os
@@ -29,6 +28,7 @@ from wayex.training.checkpoint import (
     BUFFER_FILE, CHECKPOINT_DIR, MANIFEST_FILE, PARTIAL_PREFIX, PREVIOUS_DIR, capture_rng, find_checkpoint, recover_partial,
     restore_rng, write_checkpoint,
 )
+from wayex.training.plots import read_evaluations
 
 TINY = dict(learning_starts=160, waypoint_warmup_steps=50, eval_freq=200, eval_episodes=1, batch_size=32,
             net_arch=(32, 32), progress=False, buffer_size=2000, torch_threads=1)
@@ -96,9 +96,7 @@ def test_rng_state_round_trips(point_env):
 
 
 def _rows(run_dir: Path) -> list[dict[str, float]]:
-    with open(run_dir / "evaluations.csv", newline="") as handle:
-        # an empty cell is a column the run has no value for (demo_start without --demo-starts)
-        return [{k: float(v) for k, v in row.items() if v != ""} for row in csv.DictReader(handle)]
+    return read_evaluations(run_dir / "evaluations.csv")
 
 
 def _start_training(out: Path, steps: int, *extra: str) -> subprocess.Popen:
