@@ -284,7 +284,8 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--deterministic", action=argparse.BooleanOptionalAction, default=False,
                           help="use the mean action (from the demo's fixed start this gives one episode repeated)")
     evaluate.add_argument("--best", action="store_true",
-                          help="evaluate the best policy the run's evaluations saw (best_model.zip), not the last")
+                          help="evaluate the best policy the run's evaluations saw (best_model.zip), not the last; "
+                               "its trained sigma is that evaluation's (best.json)")
     evaluate.set_defaults(func=_cmd_eval)
 
     grid = sub.add_parser("gridworld", help="the grid-world toy of Fig. 2: Bellman vs WayEx values")

@@ -8,7 +8,7 @@ from typing import Any
 from wayex.io import write_json_atomic
 from wayex.tasks import get_task
 from wayex.training.evaluation import evaluate
-from wayex.training.run import load_run, run_rewarder
+from wayex.training.run import BEST_FILE, load_run, run_rewarder
 
 
 def evaluate_run(
@@ -17,7 +17,8 @@ def evaluate_run(
     """Success rate of a trained policy from three placements; writes ``eval_<...>.json`` in the run folder.
 
     Placements: ``demo`` (the demonstration's start and goal, sigma 0), ``trained_sigma`` (the
-    demo's placement with the noise knowledge expansion had reached) and ``full_distribution`` (the
+    demo's placement with the noise knowledge expansion had reached: at the end of the run, or
+    with ``best`` at the best evaluation, ``best.json``'s ``sigma``) and ``full_distribution`` (the
     task's own random start/goal distribution). Each reports, besides the success rate, how far
     along the demo its episodes got (``best_waypoint``, ``mean_best_waypoint``), measured with the
     run's own waypoint boxes.
@@ -37,7 +38,11 @@ def evaluate_run(
     env = get_task(config.task).make_env(seed=seed)
     sigma = 0.0
     curriculum = folder / "curriculum_state.json"
-    if curriculum.is_file():
+    best_record = folder / BEST_FILE
+    if best and best_record.is_file():
+        # the best policy was trained up to the sigma of its own evaluation, not to the run's last one
+        sigma = float(json.loads(best_record.read_text())["sigma"])
+    elif curriculum.is_file():
         sigma = float(json.loads(curriculum.read_text())["sigma"])
     common = dict(episodes=episodes, demo_placement=demo.placement, deterministic=deterministic, seed=seed,
                   rewarder=run_rewarder(folder, config, demo, best=best))

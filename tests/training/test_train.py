@@ -117,6 +117,19 @@ def test_the_best_evaluation_keeps_its_policy_and_thresholds_and_loads_back(waye
     assert report["placements"]["demo"]["best_waypoint"] >= 0  # it starts in waypoint 0's box
 
 
+def test_the_best_policy_is_evaluated_at_the_sigma_it_was_trained_to(wayex_run, tmp_path):
+    import shutil
+
+    folder = tmp_path / "run"
+    shutil.copytree(wayex_run.run_dir, folder)
+    best = json.loads((folder / "best.json").read_text())
+    (folder / "best.json").write_text(json.dumps({**best, "sigma": 0.02}))
+    curriculum = json.loads((folder / "curriculum_state.json").read_text())
+    (folder / "curriculum_state.json").write_text(json.dumps({**curriculum, "sigma": 0.05}))
+    assert evaluate_run(folder, episodes=1, seed=0, best=True)["placements"]["trained_sigma"]["sigma"] == 0.02
+    assert evaluate_run(folder, episodes=1, seed=0)["placements"]["trained_sigma"]["sigma"] == 0.05
+
+
 def test_a_run_without_a_best_policy_says_so(wayex_run, tmp_path):
     import shutil
 
