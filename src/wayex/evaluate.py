@@ -8,7 +8,7 @@ from typing import Any
 from wayex.io import write_json_atomic
 from wayex.tasks import get_task
 from wayex.training.evaluation import evaluate
-from wayex.training.run import BEST_FILE, load_run, run_rewarder
+from wayex.training.run import BEST_FILE, CURRICULUM_FILE, load_run, run_rewarder
 
 
 def evaluate_run(
@@ -37,7 +37,7 @@ def evaluate_run(
     config, model, demo = load_run(folder, best=best)
     env = get_task(config.task).make_env(seed=seed)
     sigma = 0.0
-    curriculum = folder / "curriculum_state.json"
+    curriculum = folder / CURRICULUM_FILE
     best_record = folder / BEST_FILE
     if best and best_record.is_file():
         # the best policy was trained up to the sigma of its own evaluation, not to the run's last one
