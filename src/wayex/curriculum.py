@@ -216,3 +216,29 @@ class KnowledgeExpansionCallback(BaseCallback):
                 self.logger.record("wayex/window_success_rate", self.schedule.last_window_success_rate)
         self.logger.record("wayex/sigma", self.schedule.sigma)
         return True
+
+
+class DemoStartEntropyCallback(BaseCallback):
+    """Sets SAC's target entropy to ``target_entropy`` once the demo-start curriculum starts its
+    episodes from the demo's first state (``--demo-start-target-entropy``; not in the paper).
+
+    The curriculum needs exploration to cross the demo's later moves; once it is done, the time
+    limit rewards a faster, less random policy. The switch follows from the schedule's state, so
+    a resumed run that had switched is switched again at its first step. Logs
+    ``wayex/target_entropy``.
+
+    :param schedule: the demo-start curriculum (``--demo-starts``).
+    :param target_entropy: the entropy the tuned coefficient aims at from then on.
+    :param verbose: SB3 verbosity.
+    """
+
+    def __init__(self, schedule: DemoStartSchedule, target_entropy: float, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.schedule = schedule
+        self.target_entropy = float(target_entropy)
+
+    def _on_step(self) -> bool:
+        if self.schedule.start == 0 and float(self.model.target_entropy) != self.target_entropy:
+            self.model.target_entropy = self.target_entropy
+        self.logger.record("wayex/target_entropy", float(self.model.target_entropy))
+        return True

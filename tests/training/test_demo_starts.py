@@ -53,6 +53,36 @@ def test_the_cli_trains_with_demo_starts_and_saves_them_in_the_config(tmp_path):
     assert (out / "model.zip").is_file()
 
 
+@pytest.mark.integration
+def test_the_target_entropy_changes_once_the_curriculum_starts_from_the_demos_first_state(tmp_path):
+    from stable_baselines3 import SAC
+
+    out = tmp_path / "run"
+    # a step as long as the demo: the curriculum starts from state 0 at once
+    train(TrainConfig(out=str(out), steps=300, seed=1, demo_starts=1.0, demo_start_step=500, target_entropy=1.0,
+                      demo_start_target_entropy=-3.0, **TINY))
+    assert SAC.load(out / "model.zip", device="cpu").target_entropy == -3.0
+    assert "demo_start_target_entropy: -3.0" in (out / "config.yaml").read_text()
+
+
+def test_the_demo_start_entropy_callback_waits_for_the_demos_first_state():
+    from types import SimpleNamespace
+
+    from stable_baselines3.common.logger import Logger
+
+    from wayex.curriculum import DemoStartConfig, DemoStartEntropyCallback, DemoStartSchedule
+
+    schedule = DemoStartSchedule(DemoStartConfig(probability=0.5, step=5, window_episodes=1), num_states=11)
+    callback = DemoStartEntropyCallback(schedule, target_entropy=-4.0)
+    callback.model = SimpleNamespace(logger=Logger(folder=None, output_formats=[]), target_entropy=0.0)
+    callback._on_step()
+    assert schedule.start == 5 and callback.model.target_entropy == 0.0
+    schedule.record(True)
+    callback._on_step()
+    assert schedule.start == 0 and callback.model.target_entropy == -4.0
+    assert callback.model.logger.name_to_value["wayex/target_entropy"] == -4.0
+
+
 def test_demo_starts_are_refused_where_they_cannot_work(tmp_path):
     with pytest.raises(ConfigError, match="only the Meta-World tasks"):
         TrainConfig(task="pick-and-place", demo_starts=0.5)
@@ -60,6 +90,10 @@ def test_demo_starts_are_refused_where_they_cannot_work(tmp_path):
         TrainConfig(demo_starts=1.5)
     with pytest.raises(ConfigError, match="--demo-start-step"):
         TrainConfig(demo_starts=0.5, demo_start_step=0)
+    with pytest.raises(ConfigError, match="give --demo-starts too"):
+        TrainConfig(demo_start_target_entropy=-4.0)
+    with pytest.raises(ConfigError, match="--algo sac or tqc with --ent-coef auto"):
+        TrainConfig(demo_starts=0.5, demo_start_target_entropy=-4.0, ent_coef="0.1")
 
 
 @pytest.mark.integration

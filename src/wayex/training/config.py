@@ -143,6 +143,8 @@ class TrainConfig:
     """--demo-starts: demo-start episodes whose success rate decides whether the start moves back."""
     demo_start_min_success: float = 0.2
     """--demo-starts: the start moves back when that window's success rate is >= this."""
+    demo_start_target_entropy: float | None = None
+    """--demo-starts: SAC's target entropy from the moment the curriculum starts its episodes from the demo's first state (none: --target-entropy throughout). A high --target-entropy explores the demo's later moves; once the curriculum is done, a lower one makes the policy faster (docs/design.md)."""
     eval_freq: int = 5000
     """Evaluate every this many env steps."""
     eval_episodes: int = 10
@@ -203,6 +205,16 @@ class TrainConfig:
                 "--demo-start-step and --demo-start-window must be >= 1 and --demo-start-min-success in [0, 1]; got "
                 f"{self.demo_start_step}, {self.demo_start_window} and {self.demo_start_min_success}"
             )
+        if self.demo_start_target_entropy is not None:
+            if self.demo_starts <= 0:
+                raise ConfigError("--demo-start-target-entropy applies once the --demo-starts curriculum is done; give --demo-starts too")
+            if self.algo not in ("sac", "tqc") or method.pretraining or self.ent_coef != "auto":
+                raise ConfigError(
+                    "--demo-start-target-entropy changes the target of SAC's tuned entropy coefficient: it needs "
+                    f"--algo sac or tqc with --ent-coef auto (got {self.method} on {self.algo}, --ent-coef {self.ent_coef})"
+                )
+            if not math.isfinite(self.demo_start_target_entropy):
+                raise ConfigError(f"--demo-start-target-entropy must be a finite number, got {self.demo_start_target_entropy}")
         if self.demo_starts > 0 and spec is not None and spec.family != "metaworld":
             raise ConfigError(
                 f"--demo-starts restores the demo's simulator states, which only the Meta-World tasks can do; "

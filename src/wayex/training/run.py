@@ -21,7 +21,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from wayex.algorithms.buffer_growth import grow_replay_buffer
 from wayex.algorithms.demo_transitions import check_demonstrations
-from wayex.curriculum import DemoStartConfig, DemoStartSchedule, ExpansionConfig, KnowledgeExpansionCallback, SigmaSchedule
+from wayex.curriculum import (
+    DemoStartConfig, DemoStartEntropyCallback, DemoStartSchedule, ExpansionConfig, KnowledgeExpansionCallback, SigmaSchedule,
+)
 from wayex.demo import Demonstration, load_demos, save_demos
 from wayex.errors import ConfigError, DemoError, RunFolderError
 from wayex.experts import record_demos
@@ -465,6 +467,8 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
     callbacks: list[Any] = [checkpointer, evaluation, progress]
     if schedule is not None:
         callbacks.append(KnowledgeExpansionCallback(schedule))
+    if starts is not None and config.demo_start_target_entropy is not None:
+        callbacks.append(DemoStartEntropyCallback(starts, config.demo_start_target_entropy))
     if rewarder is not None:
         callbacks.append(WaypointLoggingCallback(rewarder))
     if checkpoint is not None:
