@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 
 import numpy as np
 import pytest
@@ -78,6 +79,22 @@ def test_plot_writes_one_panel_per_task(grid, tmp_path):
         plot_success(tmp_path / "empty")
     with pytest.raises(WayexError, match="--band"):
         plot_success(grid, band="iqr")
+
+
+def test_the_steps_axis_reads_in_thousands(grid, tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from unittest import mock
+
+    import matplotlib.pyplot as plt
+
+    with mock.patch.object(plt, "close"):  # keep the figure open to read its ticks
+        plot_success(grid, out=tmp_path / "fig.png")
+        figure = plt.gcf()
+    labels = [tick.get_text() for tick in figure.axes[0].get_xticklabels()]
+    plt.close(figure)
+    assert labels and all(re.fullmatch(r"0|-?\d+(\.\d+)?[kM]", label) for label in labels), labels
 
 
 def test_the_report_tabulates_final_success_steps_to_80_and_iqm(grid):

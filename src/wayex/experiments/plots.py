@@ -144,6 +144,22 @@ def curves(runs: Sequence[RunRecord], *, metric: str = "success_demo", band: Ban
     return out
 
 
+def step_label(steps: float, _position: object = None) -> str:
+    """An axis tick's env-step count, short enough that ticks at 500,000+ do not run together.
+
+    >>> [step_label(x) for x in (0, 25_000, 550_000, 1_000_000, 1_250_000)]
+    ['0', '25k', '550k', '1M', '1.25M']
+
+    :param steps: the tick's value.
+    :param _position: the tick's index (matplotlib's ``FuncFormatter`` passes it).
+    """
+    if abs(steps) >= 1_000_000:
+        return f"{steps / 1_000_000:g}M"
+    if abs(steps) >= 1_000:
+        return f"{steps / 1_000:g}k"
+    return f"{steps:g}"
+
+
 def plot_success(
     path: str | Path,
     *,
@@ -168,6 +184,7 @@ def plot_success(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
     if x not in ("steps", "epochs"):
         raise WayexError(f"--x must be steps or epochs, got {x!r}")
@@ -192,6 +209,8 @@ def plot_success(
                             color=colors[curve.label], alpha=0.2, linewidth=0)
         ax.set_title(task)
         ax.set_xlabel("epochs (40,000 env steps)" if x == "epochs" else "environment steps")
+        if x == "steps":
+            ax.xaxis.set_major_formatter(FuncFormatter(step_label))
         ax.set_ylabel(_Y_LABELS[metric])
         ax.set_ylim(-0.03, 1.03)
         ax.grid(alpha=0.3)
@@ -199,7 +218,8 @@ def plot_success(
     for ax in list(axes.flat)[len(tasks):]:
         ax.axis("off")
     what = "standard deviation" if band == "std" else "standard error of the mean"
-    fig.suptitle(f"{title or folder.resolve().name}: mean over seeds, shaded: {what}")
+    # the folder's name on a line of its own: a long one would push the rest off a one-panel figure
+    fig.suptitle(f"{title or folder.resolve().name}\nmean over seeds, shaded: {what}", fontsize=10)
     fig.tight_layout()
     target = Path(out) if out is not None else folder / f"success_{x}.png"
     with atomic_path(target, suffix=".png") as tmp:
