@@ -182,7 +182,9 @@ class TrainConfig:
         method = get_method(self.method)
         check_algo(method, self.algo)
         method.check_demos(self.demos)
-        if (self.target_entropy is not None or self.ent_coef not in ("auto", "0")) and (self.algo in ("td3", "ddpg") or method.pretraining):
+        # check_algo has refused any other --algo, so TD3, DDPG and AWAC are the ones without it
+        has_entropy_term = self.algo in ("sac", "tqc") and not method.pretraining
+        if (self.target_entropy is not None or self.ent_coef not in ("auto", "0")) and not has_entropy_term:
             raise ConfigError(f"--ent-coef and --target-entropy apply to SAC and TQC; {self.method} on {self.algo if not method.pretraining else 'AWAC'} has no entropy term")
         if self.demo_index >= self.demos and method.learns_from_demo_transitions:
             raise ConfigError(
@@ -208,7 +210,7 @@ class TrainConfig:
         if self.demo_start_target_entropy is not None:
             if self.demo_starts <= 0:
                 raise ConfigError("--demo-start-target-entropy applies once the --demo-starts curriculum is done; give --demo-starts too")
-            if self.algo not in ("sac", "tqc") or method.pretraining or self.ent_coef != "auto":
+            if not has_entropy_term or self.ent_coef != "auto":
                 raise ConfigError(
                     "--demo-start-target-entropy changes the target of SAC's tuned entropy coefficient: it needs "
                     f"--algo sac or tqc with --ent-coef auto (got {self.method} on {self.algo}, --ent-coef {self.ent_coef})"
@@ -237,7 +239,6 @@ class TrainConfig:
             object.__setattr__(self, "far_bootstrap", self.target != "reward")
         if self.observe_waypoints is None:
             object.__setattr__(self, "observe_waypoints", method.uses_waypoints)
-        has_entropy_term = self.algo in ("sac", "tqc") and not method.pretraining
         if self.target_entropy is None and self.task_defaults and spec is not None and has_entropy_term:
             object.__setattr__(self, "target_entropy", spec.target_entropy)
         if self.learning_starts is None:
