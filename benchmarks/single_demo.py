@@ -3,7 +3,9 @@
 The machinery behind ``benchmarks/door_open.py`` and ``benchmarks/pick_and_place.py`` (each is
 this module with its task's defaults). One demo per seed is recorded with the task's scripted
 expert from placement seed = run seed; the baselines that read demo transitions get that same
-demo. Each cell is a normal ``wayex train`` run folder under ``--root``; cells that already
+demo. Every cell trains with the task's own settings (``wayex tasks``) under its variant's options;
+a variant without ``--demo-starts`` gets ``--demo-starts 0``, so that it means the same on every
+task. Each cell is a normal ``wayex train`` run folder under ``--root``; cells that already
 finished are not re-run, so a benchmark can be stopped and started again. Writes ``<name>.json``
 (per-run success curves, steps to 80 % success at the demo's start/goal) and ``<name>.png`` into
 ``--out``, both atomically. For grids over several tasks with mean/std bands, use ``wayex sweep``.
@@ -74,8 +76,11 @@ def run_cell(root: Path, task: str, variant: str, seed: int, steps: int, extra: 
         return variant, seed, 0
     if out.exists():  # an interrupted cell: start it again from scratch
         shutil.rmtree(out)
+    options = VARIANTS[variant]
+    if "--demo-starts" not in options:  # a variant without the curriculum is without it on every task (assembly's own is 0.5)
+        options = [*options, "--demo-starts", "0"]
     cmd = [sys.executable, "-m", "wayex", "train", task, "--seed", str(seed), "--steps", str(steps),
-           "--out", str(out), "--torch-threads", "1", "--no-progress", *VARIANTS[variant], *extra]
+           "--out", str(out), "--torch-threads", "1", "--no-progress", *options, *extra]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     with open(root / f"{out.name}.log", "w") as handle:
         code = subprocess.call(cmd, stdout=handle, stderr=subprocess.STDOUT, env=env)

@@ -6,6 +6,9 @@
 # Panels as in the paper: (a-c) the three Meta-World tasks, (d) pick-and-place. The paper ran HER on
 # pick-and-place only ("we encountered difficulties in implementing hindsight experience replay with
 # these environments"); wayex has a goal view of every task, so drop `tasks:` under her to run it on all.
+# Each cell trains with its task's own settings (`wayex tasks`): on assembly and peg-insert-side
+# every method starts half its training episodes from demo states (not in the paper; no WayEx run
+# learned either task without it); `overrides: {demo_starts: 0}` is the paper's setting.
 name: fig4_no_action_methods
 description: "WayEx vs SAC (S), SAC (D) and HER: no expert actions (the paper's Fig. 4)"
 tasks: [door-open, peg-insert-side, assembly, pick-and-place]

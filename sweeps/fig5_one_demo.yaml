@@ -4,6 +4,9 @@
 #   wayex sweep sweeps/fig5_one_demo.yaml --smoke --workers 2
 #   wayex report runs/sweeps/fig5_one_demo
 # Tasks as the paper's text on Fig. 5: the three Meta-World tasks, RS-Door and RS-Lift.
+# Each cell trains with its task's own settings (`wayex tasks`): on assembly and peg-insert-side
+# every method starts half its training episodes from demo states (not in the paper; no WayEx run
+# learned either task without it); `overrides: {demo_starts: 0}` is the paper's setting.
 name: fig5_one_demo
 description: "WayEx vs SAC + RB, SAC + MCAC, AWAC, AWAC + MCAC with one expert demo (the paper's Fig. 5)"
 tasks: [door-open, peg-insert-side, assembly, rs-door, rs-lift]

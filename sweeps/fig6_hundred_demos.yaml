@@ -4,6 +4,9 @@
 #   wayex sweep sweeps/fig6_hundred_demos.yaml --smoke --workers 2
 #   wayex report runs/sweeps/fig6_hundred_demos
 # Panels as in the paper: (a-c) the three Meta-World tasks, (d, e) RS-Door and RS-Lift.
+# Each cell trains with its task's own settings (`wayex tasks`): on assembly and peg-insert-side
+# every method starts half its training episodes from demo states (not in the paper; no WayEx run
+# learned either task without it); `overrides: {demo_starts: 0}` is the paper's setting.
 name: fig6_hundred_demos
 description: "SAC + RB, SAC + MCAC, AWAC, AWAC + MCAC with 100 expert demos; WayEx with one (the paper's Fig. 6)"
 tasks: [door-open, peg-insert-side, assembly, rs-door, rs-lift]

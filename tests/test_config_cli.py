@@ -16,7 +16,7 @@ def test_every_config_field_has_a_docstring_and_an_option():
     options = {a.dest for a in train._actions}
     for name in TrainConfig.__dataclass_fields__:
         assert docs.get(name), f"{name} has no docstring"
-        if name != "extra":
+        if name not in ("extra", "given"):  # given: the names of the options used, collected by every option
             assert name in options
 
 
@@ -52,3 +52,32 @@ def test_every_waypoint_setting_reaches_the_rewarder_config():
     assert (reward.initial_threshold, reward.threshold_steps, reward.near_value_slope) == (0.03, "both", 2.0)
     assert (reward.inside_value_slope, reward.inside_progress, reward.growth_window) == (0.1, 0.5, None)
     assert (reward.max_threshold_growth, reward.gamma, reward.max_episode_steps) == (None, 0.95, 77)
+
+
+def test_an_option_given_at_the_librarys_default_beats_the_tasks_own_setting(monkeypatch):
+    import wayex.training
+    from wayex.cli import main
+
+    configs = []
+
+    class Result:
+        run_dir = "run"
+        evaluations = [{"success_demo": 0.0, "sigma": 0.0, "success_sigma": 0.0}]
+
+    monkeypatch.setattr(wayex.training, "train", lambda config: configs.append(config) or Result())
+    assert main(["train", "rs-lift", "--inside-progress", "0"]) == 0  # rs-lift's own: 1.0
+    assert main(["train", "rs-lift"]) == 0
+    assert main(["train", "assembly", "--demo-starts", "0", "--steps", "100000"]) == 0  # assembly's own: 0.5, 150k
+    assert main(["train", "assembly"]) == 0
+    assert [c.inside_progress for c in configs[:2]] == [0.0, 1.0]
+    assert [(c.demo_starts, c.steps) for c in configs[2:]] == [(0.0, 100_000), (0.5, 150_000)]
+    assert configs[0].given == ("inside_progress",) and configs[1].given == ()
+
+
+def test_resume_refuses_any_setting_given_even_at_its_default(tmp_path, capsys):
+    from wayex.cli import main
+    from wayex.io import write_yaml_atomic
+
+    write_yaml_atomic(tmp_path / "config.yaml", TrainConfig(seed=3).to_dict())
+    assert main(["train", "--resume", str(tmp_path), "--seed", "0", "--batch-size", "256"]) == 2
+    assert "drop --seed, --batch-size" in capsys.readouterr().err

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from wayex.config_cli import add_dataclass_options, dataclass_from_args
 from wayex.errors import WayexError
@@ -72,8 +73,6 @@ to N steps): the rest come from the run's config.yaml."""
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    import dataclasses
-
     from wayex.training import resume_run, train
 
     if args.resume is None:
@@ -88,10 +87,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         saved = read_config(args.resume)
         if args.task is not None and args.task != saved.task:
             raise WayexError(f"--resume {args.resume}: that run trains {saved.task!r}, not {args.task!r}")
-        given = [
-            f.name for f in dataclasses.fields(TrainConfig)
-            if hasattr(args, f.name) and f.name not in RESUME_KEEPS and f.name != "task" and getattr(args, f.name) != f.default
-        ]
+        given = [name for name in dict.fromkeys(args.given) if name not in RESUME_KEEPS]
         if given:
             options = ", ".join("--" + name.replace("_", "-") for name in given)
             raise WayexError(f"--resume continues a run with the settings of its config.yaml; drop {options}")
@@ -128,6 +124,18 @@ def _cmd_gridworld(args: argparse.Namespace) -> int:
     return 0
 
 
+def _as_option(name: str, value: Any) -> str:
+    """How a ``wayex train`` command line gives a setting.
+
+    >>> _as_option("fast_update", True), _as_option("expansion", False), _as_option("inside_progress", 1.0)
+    ('--fast-update', '--no-expansion', '--inside-progress 1')
+    """
+    flag = name.replace("_", "-")
+    if isinstance(value, bool):
+        return f"--{flag}" if value else f"--no-{flag}"
+    return f"--{flag} {format(value, 'g') if isinstance(value, float) else value}"
+
+
 def _cmd_tasks(args: argparse.Namespace) -> int:
     from wayex.experts.recording import EXPERT_FAILED_BELOW, load_expert_success
     from wayex.tasks import get_task, task_ids
@@ -158,9 +166,8 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
         if spec.target_entropy is not None:
             print(f"  trains SAC with target entropy {spec.target_entropy:g} (--target-entropy overrides it)")
         if spec.train_defaults:
-            options = " ".join(f"--{name.replace('_', '-')} {format(value, 'g') if isinstance(value, float) else value}"
-                               for name, value in spec.train_defaults.items())
-            print(f"  trains with {options} (the task's own; another value, or --no-task-defaults, overrides them)")
+            options = " ".join(_as_option(name, value) for name, value in spec.train_defaults.items())
+            print(f"  trains with {options} (the task's own; an option given, or --no-task-defaults, overrides them)")
     if args.all:
         from wayex.tasks.metaworld import generic_description, generic_task_ids
 
@@ -272,7 +279,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("task", nargs="?", default=None, help="task id (see `wayex tasks`); optional with --resume")
     train.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
                        help="continue an interrupted run from its last checkpoint, with the settings of its config.yaml")
-    add_dataclass_options(train, TrainConfig, skip={"task"})
+    add_dataclass_options(train, TrainConfig, skip={"task", "given"}, given="given")
     # RESUME_KEEPS not given: None, so that --resume keeps the run's own setting (and tells a
     # --steps equal to the default from no --steps at all)
     train.set_defaults(func=_cmd_train, **{name: None for name in RESUME_KEEPS})

@@ -110,7 +110,7 @@ def test_the_report_tabulates_final_success_steps_to_80_and_iqm(grid):
 def test_the_iqm_matrix_keeps_the_tasks_every_method_ran(tmp_path):
     make_run(tmp_path, "door-open", "wayex", 0, [(0, 0.0), (10, 1.0)])
     make_run(tmp_path, "door-open", "sac-sparse", 0, [(0, 0.0), (10, 0.0)])
-    make_run(tmp_path, "assembly", "wayex", 0, [(0, 0.0), (10, 1.0)])
+    make_run(tmp_path, "rs-door", "wayex", 0, [(0, 0.0), (10, 1.0)])
     matrices, tasks = score_matrices(collect_runs(tmp_path))
     assert tasks == ["door-open"] and matrices["wayex-bound"].shape == (1, 1)
 

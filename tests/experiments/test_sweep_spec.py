@@ -29,6 +29,17 @@ def test_cells_are_named_deterministically_and_carry_their_settings(tmp_path):
     assert Path(rb.out) == (tmp_path / cells[2].name).resolve() and rb.extra["label"] == "sac-rb-d100"
 
 
+def test_what_a_sweep_names_beats_a_tasks_own_settings(tmp_path):
+    spec = parse_sweep({**BASE, "tasks": ["assembly"], "steps": 100_000, "seeds": [0],
+                        "methods": ["wayex", {"method": "sac-sparse", "demo_starts": 0.0}]})
+    cells = spec.cells(tmp_path)
+    wayex, sparse = (cell.config for cell in cells)
+    assert (wayex.steps, wayex.demo_starts) == (100_000, 0.5)  # assembly's own 150k steps do not replace the sweep's
+    assert (sparse.steps, sparse.demo_starts) == (100_000, 0.0)
+    # labels name the method as the sweep gives it, as on a task without its own --demo-starts
+    assert [cell.label for cell in cells] == ["wayex-bound", "sac-sparse"]
+
+
 def test_epochs_are_40k_steps_and_labels_name_the_folders(tmp_path):
     data = {key: value for key, value in BASE.items() if key != "steps"}
     spec = parse_sweep({**data, "epochs": 0.5, "methods": [{"method": "wayex", "label": "ours", "target": "reward"}]})

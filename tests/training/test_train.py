@@ -225,6 +225,44 @@ def test_a_task_starts_from_its_own_train_settings_and_the_user_overrides_them()
     assert TrainConfig.from_dict(older).near_window is None  # a config.yaml from before task defaults ran without them
 
 
+def test_a_setting_given_keeps_its_value_even_at_the_librarys_default():
+    from wayex.errors import ConfigError
+
+    assert TrainConfig(task="rs-lift", inside_progress=0.0).inside_progress == 1.0  # not given: the task's
+    given = TrainConfig(task="rs-lift", inside_progress=0.0, given=("inside_progress",))
+    assert given.inside_progress == 0.0 and given.near_window == 5
+    assert "given" not in given.to_dict()
+    assert TrainConfig.from_dict(given.to_dict()).inside_progress == 0.0  # config.yaml holds what the run ran with
+    paper = TrainConfig(task="assembly", demo_starts=0.0, steps=100_000, given=("demo_starts", "steps"))
+    assert TrainConfig.from_dict(paper.to_dict()) == paper and (paper.demo_starts, paper.steps) == (0.0, 100_000)
+    with pytest.raises(ConfigError, match="given: demo_start are not train settings"):
+        TrainConfig(task="assembly", given=("demo_start",))
+
+
+def test_assembly_starts_half_its_training_episodes_from_demo_states():
+    for method in ("wayex", "sac-sparse"):  # the start distribution is the same for every method
+        config = TrainConfig(task="assembly", method=method)
+        assert (config.demo_starts, config.steps) == (0.5, 150_000)
+    assert TrainConfig(task="assembly").run_name == "assembly__wayex-bound-ds0.5__s0"
+    assert TrainConfig(task="assembly", task_defaults=False).demo_starts == 0.0
+
+
+def test_a_tasks_entropy_settings_reach_only_runs_with_a_tuned_entropy_coefficient(monkeypatch):
+    import dataclasses
+
+    import wayex.training.config as config_module
+    from wayex.tasks import get_task
+
+    spec = dataclasses.replace(get_task("assembly").spec, train_defaults={
+        "demo_starts": 0.5, "target_entropy": 0.0, "demo_start_target_entropy": -4.0})
+    monkeypatch.setattr(config_module, "_task_spec", lambda task: spec)
+    sac = TrainConfig(task="assembly")
+    assert (sac.target_entropy, sac.demo_start_target_entropy) == (0.0, -4.0)
+    for run in (dict(algo="td3"), dict(method="awac"), dict(ent_coef="0.1")):  # each would refuse the entropy settings
+        config = TrainConfig(task="assembly", **run)
+        assert (config.demo_starts, config.target_entropy, config.demo_start_target_entropy) == (0.5, None, None), run
+
+
 def test_every_tasks_train_defaults_are_train_settings():
     from dataclasses import fields
 

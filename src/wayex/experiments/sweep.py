@@ -196,11 +196,15 @@ class SweepSpec:
                                   demos=self.demos if method.learns_from_demo_transitions else 1)
                     if "net_arch" in values:
                         values["net_arch"] = tuple(values["net_arch"])
+                    # what the sweep names is given, so a task's own settings do not replace it
+                    given = (*self.overrides, *entry.options, "steps")
                     try:
-                        config = TrainConfig(**values)
+                        config = TrainConfig(**values, given=given)
                     except (ValueError, TypeError) as error:
                         raise ConfigError(f"cell {task} / {entry.label or entry.method} / seed {seed}: {error}") from None
-                    label = entry.label or config.run_name.split("__")[1]
+                    # the label names the method as the sweep gives it, the same on every task (one
+                    # task's own --demo-starts would otherwise split a method's cells across labels)
+                    label = entry.label or TrainConfig(**values, given=given, task_defaults=False).run_name.split("__")[1]
                     name = f"{task.replace('/', '_')}__{label}__s{seed}"
                     if name in names:
                         raise ConfigError(

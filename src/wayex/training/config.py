@@ -33,6 +33,13 @@ _WAYPOINT_SETTINGS = ("initial_threshold", "threshold_step_multiplier", "thresho
 """The TrainConfig fields that are WaypointRewardConfig fields of the same name."""
 
 
+_ENTROPY_SETTINGS = ("target_entropy", "demo_start_target_entropy")
+"""Settings of SAC's tuned entropy coefficient: a task's own reach only a run that has one."""
+
+_NOT_TASK_SETTINGS = ("task", "method", "algo", "seed", "given", "task_defaults")
+"""What a run is, rather than how it trains: no task's own settings may set these."""
+
+
 SETTINGS_BEFORE_THEY_EXISTED: dict[str, Any] = {"observe_waypoints": False, "threshold_steps": "both", "task_defaults": False}
 """What a run did where its config.yaml predates an option (0.1.0's behaviour)."""
 
@@ -48,7 +55,9 @@ class TrainConfig:
     algo: Algo = "sac"
     """Off-policy algorithm that carries WayEx (sac, td3, ddpg, tqc); the baselines are defined on SAC or AWAC."""
     task_defaults: bool = True
-    """Start from the task's own settings (`wayex tasks` lists them) wherever a setting is left at the library's default; --no-task-defaults: the library's defaults everywhere."""
+    """Start from the task's own settings (`wayex tasks` lists them) wherever a setting is not given; --no-task-defaults: the library's defaults everywhere."""
+    given: tuple[str, ...] = field(default=(), compare=False)
+    """Settings (field names) given on purpose, which the task's own settings leave as they are even where they equal the library's default (`wayex train` fills it with the options on its command line, `from_dict` with every key of a config.yaml); a setting not named here and left at the library's default takes the task's. Not saved: config.yaml holds the settings resolved."""
     demos: int = 1
     """Expert demonstrations the method learns from (the paper: 1 or 100 for sac-rb, sac-mcac, awac, awac-mcac; WayEx: 1)."""
     demo: str | None = None
@@ -171,19 +180,14 @@ class TrainConfig:
         from wayex.methods import check_algo, get_method
 
         spec = _task_spec(self.task)
-        if self.task_defaults and spec is not None:
-            library = {f.name: f.default for f in fields(self)}
-            for name, value in spec.train_defaults.items():
-                if name not in library:
-                    raise ConfigError(f"task {self.task!r} sets an unknown train setting {name!r}")
-                # a setting at the library's default counts as not given (config.yaml keeps the result)
-                if getattr(self, name) == library[name]:
-                    object.__setattr__(self, name, value)
         method = get_method(self.method)
         check_algo(method, self.algo)
         method.check_demos(self.demos)
         # check_algo has refused any other --algo, so TD3, DDPG and AWAC are the ones without it
         has_entropy_term = self.algo in ("sac", "tqc") and not method.pretraining
+        object.__setattr__(self, "given", tuple(sorted(set(self.given))))
+        if self.task_defaults and spec is not None:
+            self._take_task_defaults(spec.train_defaults, has_entropy_term=has_entropy_term)
         if (self.target_entropy is not None or self.ent_coef not in ("auto", "0")) and not has_entropy_term:
             raise ConfigError(f"--ent-coef and --target-entropy apply to SAC and TQC; {self.method} on {self.algo if not method.pretraining else 'AWAC'} has no entropy term")
         if self.demo_index >= self.demos and method.learns_from_demo_transitions:
@@ -257,6 +261,31 @@ class TrainConfig:
             option = re.compile(r"\b(" + "|".join(_WAYPOINT_SETTINGS) + r")\b")
             raise ConfigError(option.sub(lambda m: "--" + m.group(1).replace("_", "-"), str(error))) from error
 
+    def _take_task_defaults(self, defaults: dict[str, Any], *, has_entropy_term: bool) -> None:
+        """Set each of the task's own settings that is not given and is at the library's default.
+
+        A setting the run's method or algorithm cannot take (an entropy target without an entropy
+        term, say) is left out, so that a task's settings never refuse a run that the library's
+        defaults would accept.
+
+        :param defaults: the task's ``train_defaults``.
+        :param has_entropy_term: whether the run's algorithm tunes an entropy coefficient.
+        """
+        from wayex.errors import ConfigError
+
+        library = {f.name: f.default for f in fields(self)}
+        unknown = set(self.given) - set(library)
+        if unknown:
+            raise ConfigError(f"given: {', '.join(sorted(unknown))} are not train settings")
+        for name, value in defaults.items():
+            if name not in library or name in _NOT_TASK_SETTINGS:
+                raise ConfigError(f"task {self.task!r} sets {name!r}, which is not a train setting a task may set")
+            if name in self.given or getattr(self, name) != library[name]:
+                continue
+            if name in _ENTROPY_SETTINGS and not (has_entropy_term and self.ent_coef == "auto"):
+                continue
+            object.__setattr__(self, name, value)
+
     def waypoint_reward_config(self, *, episode_length: int) -> WaypointRewardConfig:
         """The :class:`~wayex.reward.WaypointRewardConfig` of this run's settings.
 
@@ -297,6 +326,7 @@ class TrainConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain data for YAML."""
         data = asdict(self)
+        del data["given"]  # the settings are resolved: read back, every key counts as given
         data["net_arch"] = list(self.net_arch)
         return data
 
@@ -307,5 +337,6 @@ class TrainConfig:
         unknown = set(data) - known
         if unknown:
             raise ValueError(f"unknown config keys: {', '.join(sorted(unknown))}")
-        # a config.yaml written before an option existed ran without it, not with today's default
-        return cls(**{**SETTINGS_BEFORE_THEY_EXISTED, **data})
+        # a config.yaml written before an option existed ran without it, not with today's default;
+        # what it holds is what the run ran with, so no task setting may replace any of it
+        return cls(**{**SETTINGS_BEFORE_THEY_EXISTED, **data, "given": tuple(data)})

@@ -117,8 +117,9 @@ def demo_start_schedule(config: TrainConfig, demo: Demonstration, env: Any) -> D
         raise ConfigError(f"--demo-starts: {config.task!r} cannot restore a simulator state (the Meta-World tasks can)")
     if demo.simulator_states is None:
         raise DemoError(
-            f"--demo-starts needs the demo's simulator states, and this demo (source {demo.source!r}) has none: "
-            f"record one with `wayex demo record {config.task}`, or leave --demo out to record it"
+            f"--demo-starts {config.demo_starts:g} (given, or the task's own: `wayex tasks`) needs the demo's "
+            f"simulator states, and this demo (source {demo.source!r}) has none: record one with "
+            f"`wayex demo record {config.task}`, leave --demo out to record it, or give --demo-starts 0 to train without it"
         )
     if demo.simulator_states.shape[1] != probe.size:
         raise DemoError(
