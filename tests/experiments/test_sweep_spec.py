@@ -38,6 +38,9 @@ def test_what_a_sweep_names_beats_a_tasks_own_settings(tmp_path):
     assert (sparse.steps, sparse.demo_starts) == (100_000, 0.0)
     # labels name the method as the sweep gives it, as on a task without its own --demo-starts
     assert [cell.label for cell in cells] == ["wayex-bound", "sac-sparse"]
+    # an option that needs the task's --demo-starts to stand: the cell is made, under the run's own tag
+    needs = parse_sweep({**BASE, "tasks": ["assembly"], "seeds": [0], "methods": [{"method": "wayex", "demo_start_target_entropy": -4.0}]})
+    assert [cell.label for cell in needs.cells(tmp_path)] == ["wayex-bound-ds0.5"]
 
 
 def test_epochs_are_40k_steps_and_labels_name_the_folders(tmp_path):

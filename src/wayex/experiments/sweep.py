@@ -200,11 +200,12 @@ class SweepSpec:
                     given = (*self.overrides, *entry.options, "steps")
                     try:
                         config = TrainConfig(**values, given=given)
+                        # the label names the method as the sweep gives it, the same on every task (one
+                        # task's own --demo-starts would otherwise split a method's cells across labels);
+                        # (where what the sweep gives needs the task's settings to stand: the run's own tag)
+                        label = entry.label or _method_tag(values, given, fallback=config)
                     except (ValueError, TypeError) as error:
                         raise ConfigError(f"cell {task} / {entry.label or entry.method} / seed {seed}: {error}") from None
-                    # the label names the method as the sweep gives it, the same on every task (one
-                    # task's own --demo-starts would otherwise split a method's cells across labels)
-                    label = entry.label or TrainConfig(**values, given=given, task_defaults=False).run_name.split("__")[1]
                     name = f"{task.replace('/', '_')}__{label}__s{seed}"
                     if name in names:
                         raise ConfigError(
@@ -234,6 +235,19 @@ def _budget(data: Mapping[str, Any], *, where: str) -> int:
     if steps != int(steps):
         raise ConfigError(f"{where}: epochs {epochs} is not a whole number of env steps")
     return int(steps)
+
+
+def _method_tag(values: dict[str, Any], given: tuple[str, ...], *, fallback: TrainConfig) -> str:
+    """The run name's method tag of a cell as the sweep gives it, without its task's own settings.
+
+    :param values: the cell's settings.
+    :param given: the names the sweep gives.
+    :param fallback: the cell's config, whose tag is taken where the settings need the task's to stand.
+    """
+    try:
+        return TrainConfig(**values, given=given, task_defaults=False).run_name.split("__")[1]
+    except ValueError:  # ConfigError too
+        return fallback.run_name.split("__")[1]
 
 
 def _check_options(options: Any, *, where: str) -> None:
