@@ -237,6 +237,8 @@ def test_a_setting_given_keeps_its_value_even_at_the_librarys_default():
     assert TrainConfig.from_dict(paper.to_dict()) == paper and (paper.demo_starts, paper.steps) == (0.0, 100_000)
     with pytest.raises(ConfigError, match="given: demo_start are not train settings"):
         TrainConfig(task="assembly", given=("demo_start",))
+    with pytest.raises(ConfigError, match="given: demo_start are not train settings"):
+        TrainConfig(task="assembly", task_defaults=False, given=("demo_start",))
 
 
 def test_assembly_starts_half_its_training_episodes_from_demo_states():

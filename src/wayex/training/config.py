@@ -186,6 +186,9 @@ class TrainConfig:
         # check_algo has refused any other --algo, so TD3, DDPG and AWAC are the ones without it
         has_entropy_term = self.algo in ("sac", "tqc") and not method.pretraining
         object.__setattr__(self, "given", tuple(sorted(set(self.given))))
+        unknown = set(self.given) - {f.name for f in fields(self)}
+        if unknown:  # checked whether or not a task has settings of its own, so a misspelt name never passes
+            raise ConfigError(f"given: {', '.join(sorted(unknown))} are not train settings")
         if self.task_defaults and spec is not None:
             self._take_task_defaults(spec.train_defaults, has_entropy_term=has_entropy_term)
         if (self.target_entropy is not None or self.ent_coef not in ("auto", "0")) and not has_entropy_term:
@@ -274,9 +277,6 @@ class TrainConfig:
         from wayex.errors import ConfigError
 
         library = {f.name: f.default for f in fields(self)}
-        unknown = set(self.given) - set(library)
-        if unknown:
-            raise ConfigError(f"given: {', '.join(sorted(unknown))} are not train settings")
         for name, value in defaults.items():
             if name not in library or name in _NOT_TASK_SETTINGS:
                 raise ConfigError(f"task {self.task!r} sets {name!r}, which is not a train setting a task may set")
