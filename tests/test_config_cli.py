@@ -69,8 +69,10 @@ def test_an_option_given_at_the_librarys_default_beats_the_tasks_own_setting(mon
     assert main(["train", "rs-lift"]) == 0
     assert main(["train", "assembly", "--demo-starts", "0", "--steps", "100000"]) == 0  # assembly's own: 0.5, 150k
     assert main(["train", "assembly"]) == 0
+    assert main(["train", "rs-lift", "--target-entropy", "none"]) == 0  # rs-lift's own: 0; none: SB3's
     assert [c.inside_progress for c in configs[:2]] == [0.0, 1.0]
-    assert [(c.demo_starts, c.steps) for c in configs[2:]] == [(0.0, 100_000), (0.5, 150_000)]
+    assert [(c.demo_starts, c.steps) for c in configs[2:4]] == [(0.0, 100_000), (0.5, 150_000)]
+    assert (configs[1].target_entropy, configs[4].target_entropy) == (0.0, None)
     assert configs[0].given == ("inside_progress",) and configs[1].given == ()
 
 

@@ -163,8 +163,6 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
     for task_id in task_ids():
         spec = get_task(task_id).spec
         show(task_id, spec.description, spec.family, spec.episode_length, list(spec.feature_names), spec.extra)
-        if spec.target_entropy is not None:
-            print(f"  trains SAC with target entropy {spec.target_entropy:g} (--target-entropy overrides it)")
         if spec.train_defaults:
             options = " ".join(_as_option(name, value) for name, value in spec.train_defaults.items())
             print(f"  trains with {options} (the task's own; an option given, or --no-task-defaults, overrides them)")

@@ -207,8 +207,12 @@ def test_a_task_can_set_sacs_entropy_target_and_the_option_overrides_it():
     assert TrainConfig(task="pick-and-place", target_entropy=-4.0).target_entropy == -4.0
     assert TrainConfig(task="pick-and-place", algo="td3").target_entropy is None  # TD3 has no entropy term
     assert TrainConfig(task="door-open").target_entropy is None  # SB3's -dim(action)
+    assert TrainConfig(task="pick-and-place", target_entropy=None, given=("target_entropy",)).target_entropy is None
+    assert TrainConfig(task="pick-and-place", ent_coef="0.1").target_entropy is None  # no tuned coefficient to aim
     again = TrainConfig.from_dict(TrainConfig(task="pick-and-place").to_dict())
     assert again.target_entropy == -2.0
+    sb3s = TrainConfig.from_dict(TrainConfig(task="pick-and-place", target_entropy=None, given=("target_entropy",)).to_dict())
+    assert sb3s.target_entropy is None  # a run that ran at SB3's target resumes at it
 
 
 def test_a_task_starts_from_its_own_train_settings_and_the_user_overrides_them():

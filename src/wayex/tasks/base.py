@@ -57,13 +57,11 @@ class TaskSpec:
     placement_names: tuple[str, ...]
     """One name per entry of the start/goal placement vector."""
     description: str = ""
-    target_entropy: float | None = None
-    """The entropy SAC's tuned coefficient aims at on this task unless ``--target-entropy`` says
-    otherwise (every SAC-based method alike); None: SB3's ``-dim(action)``."""
     train_defaults: dict[str, Any] = field(default_factory=dict)
     """``wayex train`` settings (:class:`~wayex.training.TrainConfig` field names) this task starts
     from instead of the library-wide defaults, each measured on the task (docs/results.md). A
-    setting given another value wins; ``--no-task-defaults`` drops them all."""
+    setting given wins; ``--no-task-defaults`` drops them all. ``target_entropy`` here reaches only
+    runs whose SAC or TQC tunes its entropy coefficient (every such method alike)."""
     goal_layout: GoalLayout | None = None
     """How to view the task as goal-conditioned (HER); None where it has no such view."""
     extra: dict[str, Any] = field(default_factory=dict)

@@ -84,7 +84,7 @@ def pick_and_place_spec() -> TaskSpec:
         # relative to where they are, one noisy step of a carry opens them and drops the block
         # (seed 1, its goal in the air). At -2 it grasps and carries: seeds 0 and 1 learn, seed 2
         # at neither (docs/results.md)
-        target_entropy=-2.0,
+        train_defaults={"target_entropy": -2.0},
         description="gymnasium-robotics FetchPickAndPlace-v4: pick a block up and place it at a goal (on the table or in the air)",
         goal_layout=GoalLayout(
             observation=slice(0, FETCH_OBS_SIZE), achieved_goal=OBJECT, desired_goal=GOAL, goal_reached=fetch_goal_reached

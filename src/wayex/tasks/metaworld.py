@@ -199,9 +199,8 @@ def peg_insert_side_spec() -> TaskSpec:
         # 0 and the curriculum moving back at a 0.1 success rate, seed 2 succeeded from 395k and
         # averaged 0.24 at the demo's start/goal over 545-820k (0.37 over 795-820k), its best
         # policy 26 of 50. A long budget, so the fast update (the same losses, less wall time).
-        target_entropy=0.0,
-        train_defaults={"near_window": 13, "inside_progress": 1.0, "demo_starts": 0.5, "demo_start_min_success": 0.1,
-                        "fast_update": True, "steps": 800_000},
+        train_defaults={"target_entropy": 0.0, "near_window": 13, "inside_progress": 1.0, "demo_starts": 0.5,
+                        "demo_start_min_success": 0.1, "fast_update": True, "steps": 800_000},
         description="Meta-World v3 peg-insert-side-v3: grasp a peg and insert it sideways into a hole",
         goal_layout=PEG_GOAL_LAYOUT,
         extra={"env_name": "peg-insert-side-v3", "observation_size": OBSERVATION_SIZE, "action_size": ACTION_SIZE},

@@ -225,8 +225,7 @@ def rs_lift_spec() -> TaskSpec:
         # demo's last waypoints and hovered there. The window keeps the near value to the next
         # waypoints, and the progress term points the fingers shut inside the pre-grasp boxes;
         # with both and the target 0: 0.8 at 60k steps (the window alone: none in 40k)
-        target_entropy=0.0,
-        train_defaults={"near_window": 5, "inside_progress": 1.0},
+        train_defaults={"target_entropy": 0.0, "near_window": 5, "inside_progress": 1.0},
         description="robosuite 1.5 Lift, Panda, OSC_POSE: lift the cube above 4 cm over the table",
         goal_layout=GoalLayout(
             observation=slice(0, LIFT_GOAL.start),

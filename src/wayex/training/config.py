@@ -95,7 +95,7 @@ class TrainConfig:
     noise_color: float = 0.0
     """Exponent beta of the spectrum 1/f^beta of SAC's exploration noise in the env: 0 white (SAC's own), 1 pink, 2 red; correlated noise holds a push for several steps, such as a lift after a grasp (SAC only; not in the paper, Eberhard et al. 2023; docs/design.md)."""
     target_entropy: float | None = None
-    """Entropy the tuned coefficient aims at (SAC, TQC; none: the task's own, `wayex tasks`, unless --no-task-defaults, else SB3's -dim(action)); higher keeps exploring longer."""
+    """Entropy the tuned coefficient aims at (SAC, TQC); none: SB3's -dim(action). Not given, the task's own where it has one (`wayex tasks`). Higher keeps exploring longer."""
     pretrain_steps: int = 25_000
     """Offline gradient steps on the demos before going online (AWAC; the paper: 25,000)."""
     awac_lambda: float = 1.0
@@ -246,8 +246,6 @@ class TrainConfig:
             object.__setattr__(self, "far_bootstrap", self.target != "reward")
         if self.observe_waypoints is None:
             object.__setattr__(self, "observe_waypoints", method.uses_waypoints)
-        if self.target_entropy is None and self.task_defaults and spec is not None and has_entropy_term:
-            object.__setattr__(self, "target_entropy", spec.target_entropy)
         if self.learning_starts is None:
             object.__setattr__(self, "learning_starts", 0 if method.pretraining else 1000)
         if self.learning_starts < 0 or self.waypoint_warmup_steps < 0 or self.demo_index < 0:
