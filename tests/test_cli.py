@@ -35,7 +35,7 @@ def test_demo_info_names_every_feature(demo_file):
 def test_train_then_eval(tmp_path, demo_file):
     out = tmp_path / "run"
     result = wayex("train", "door-open", "--demo", str(demo_file), "--demo-index", "1", "--steps", "260", "--learning-starts", "200",
-                   "--eval-freq", "130", "--eval-episodes", "1", "--batch-size", "32", "--net-arch", "32", "32",
+                   "--eval-freq", "130", "--eval-episodes", "1", "--eval-full-episodes", "1", "--batch-size", "32", "--net-arch", "32", "32",
                    "--no-progress", "--out", str(out))
     assert result.returncode == 0, result.stderr
     assert "final success at the demo's start/goal" in result.stdout

@@ -103,3 +103,52 @@ def test_demo_start_state_round_trip_and_validation():
             DemoStartConfig(**bad)
     with pytest.raises(ValueError, match="at least 2 states"):
         DemoStartSchedule(config, num_states=1)
+
+
+def test_range_unit_scales_the_noise_by_each_entry_s_range_and_stays_inside(point_env):
+    point_env.set_sigma_unit("range")  # the point's range is 2 wide on both axes
+    point_env.set_sigma(0.1)
+    starts = np.array([point_env.reset(seed=i)[0] for i in range(400)])
+    assert starts.max() <= 1.0 and starts.min() >= -1.0
+    assert 0.15 < starts[:, 1].std() < 0.25  # 0.1 of a range of 2
+    point_env.set_sigma(50.0)  # far wider than the range: the truncated normal is close to uniform
+    wide = np.array([point_env.reset(seed=i)[0] for i in range(2000)])
+    counts, _ = np.histogram(wide[:, 1], bins=4, range=(-1.0, 1.0))
+    assert counts.min() > 0.8 * counts.max()  # clipping would pile draws up on the edges instead
+    with pytest.raises(ValueError, match="sigma unit"):
+        point_env.set_sigma_unit("metres")
+
+
+def test_absolute_unit_is_the_paper_s_clipped_noise_and_the_default(point_env):
+    assert point_env.sigma_unit == "absolute"
+    point_env.set_sigma(5.0)
+    starts = np.array([point_env.reset(seed=i)[0] for i in range(400)])
+    on_edges = np.mean(np.isclose(np.abs(starts[:, 1]), 1.0))
+    assert on_edges > 0.7  # clipped, as Eq. 4 with the task's valid range
+
+
+class _Recorder:
+    """A stand-in vec env that records set_sigma calls as SB3's env_method would make them."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, float]] = []
+
+    def env_method(self, name: str, *args):
+        self.calls.append((name, *args))
+        return [None]
+
+
+def test_knowledge_expansion_callback_gives_each_new_sigma_to_the_training_env():
+    from wayex.curriculum import KnowledgeExpansionCallback
+
+    schedule = SigmaSchedule(ExpansionConfig(window_episodes=2, sigma_step=0.01))
+    callback = KnowledgeExpansionCallback(schedule)
+    recorder = _Recorder()
+    logger = type("Logger", (), {"record": lambda *args, **kwargs: None})()
+    # what the callback reaches through the model: its env and logger
+    callback.model = type("Model", (), {"get_env": lambda self: recorder, "logger": logger})()
+    callback._on_training_start()
+    for success in (True, True, True, False, False, False):
+        callback.locals = {"dones": [True], "infos": [{"is_success": success}]}
+        callback._on_step()
+    assert recorder.calls == [("set_sigma", 0.0), ("set_sigma", 0.01), ("set_sigma", 0.02), ("set_sigma", 0.02)]

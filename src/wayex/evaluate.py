@@ -36,6 +36,7 @@ def evaluate_run(
     folder = Path(run_dir)
     config, model, demo = load_run(folder, best=best)
     env = get_task(config.task).make_env(seed=seed)
+    env.set_sigma_unit(config.expansion_sigma_unit)
     sigma = 0.0
     curriculum = folder / CURRICULUM_FILE
     best_record = folder / BEST_FILE

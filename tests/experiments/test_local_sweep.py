@@ -21,7 +21,7 @@ from wayex.training.checkpoint import CHECKPOINT_DIR, MANIFEST_FILE, find_checkp
 
 pytestmark = pytest.mark.integration
 
-TINY = {"learning_starts": 160, "waypoint_warmup_steps": 50, "eval_freq": 200, "eval_episodes": 1, "batch_size": 32,
+TINY = {"learning_starts": 160, "waypoint_warmup_steps": 50, "eval_freq": 200, "eval_episodes": 1, "eval_full_episodes": 1, "batch_size": 32,
         "net_arch": [32, 32], "buffer_size": 2000}
 SWEEP = {
     "name": "tiny", "tasks": ["door-open"], "seeds": [0], "steps": 400, "overrides": TINY,

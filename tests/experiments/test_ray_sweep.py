@@ -12,7 +12,7 @@ from wayex.experiments.summary import SUMMARY_FILE
 pytestmark = pytest.mark.integration
 pytest.importorskip("ray.tune")
 
-TINY = {"learning_starts": 100, "waypoint_warmup_steps": 20, "eval_freq": 200, "eval_episodes": 1, "batch_size": 32,
+TINY = {"learning_starts": 100, "waypoint_warmup_steps": 20, "eval_freq": 200, "eval_episodes": 1, "eval_full_episodes": 1, "batch_size": 32,
         "net_arch": [32, 32], "buffer_size": 1000}
 
 

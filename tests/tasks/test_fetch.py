@@ -24,7 +24,7 @@ from wayex.wrappers import GoalConditionedView
 pytestmark = pytest.mark.integration
 
 TASK = "pick-and-place"
-TINY = dict(steps=300, learning_starts=120, waypoint_warmup_steps=50, eval_freq=150, eval_episodes=1,
+TINY = dict(steps=300, learning_starts=120, waypoint_warmup_steps=50, eval_freq=150, eval_episodes=1, eval_full_episodes=1,
             batch_size=32, net_arch=(32, 32), progress=False, buffer_size=1000)
 
 

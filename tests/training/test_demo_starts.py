@@ -15,7 +15,7 @@ from wayex.experts import record_demos
 from wayex.training import TrainConfig, resume_run, train
 from wayex.training.checkpoint import find_checkpoint
 
-TINY = dict(learning_starts=160, waypoint_warmup_steps=50, eval_freq=200, eval_episodes=1, batch_size=32,
+TINY = dict(learning_starts=160, waypoint_warmup_steps=50, eval_freq=200, eval_episodes=1, eval_full_episodes=1, batch_size=32,
             net_arch=(32, 32), progress=False, buffer_size=2000, torch_threads=1)
 
 
@@ -46,7 +46,7 @@ def test_demo_start_episodes_move_the_start_back_are_not_counted_by_expansion_an
 def test_the_cli_trains_with_demo_starts_and_saves_them_in_the_config(tmp_path):
     out = tmp_path / "cli"
     assert main(["train", "door-open", "--steps", "300", "--demo-starts", "0.5", "--demo-start-step", "3", "--out", str(out),
-                 "--learning-starts", "160", "--eval-freq", "300", "--eval-episodes", "1", "--batch-size", "32",
+                 "--learning-starts", "160", "--eval-freq", "300", "--eval-episodes", "1", "--eval-full-episodes", "1", "--batch-size", "32",
                  "--net-arch", "32", "32", "--no-progress", "--torch-threads", "1"]) == 0
     text = (out / "config.yaml").read_text()
     assert "demo_starts: 0.5" in text and "demo_start_step: 3" in text

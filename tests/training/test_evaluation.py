@@ -73,3 +73,43 @@ def test_rows_rank_by_success_then_by_how_far_along_the_demo_they_got():
         {"success_demo": 0.1, "eval_mean_best_waypoint": float("nan")},  # a row from before the column
     ]
     assert sorted(range(4), key=lambda i: evaluation_rank(rows[i])) == [0, 1, 3, 2]
+
+
+def test_rows_rank_by_full_distribution_success_first():
+    from wayex.training.callbacks import evaluation_rank
+
+    rows = [
+        {"success_full": 0.2, "success_demo": 1.0, "eval_mean_best_waypoint": 90.0},
+        {"success_full": 0.4, "success_demo": 0.5, "eval_mean_best_waypoint": 10.0},
+        {"success_full": float("nan"), "success_demo": 1.0, "eval_mean_best_waypoint": 90.0},  # not measured
+    ]
+    assert sorted(range(3), key=lambda i: evaluation_rank(rows[i])) == [2, 0, 1]
+
+
+def test_full_distribution_episodes_are_the_same_placements_whatever_the_run_s_seed(point_env):
+    from wayex.training.callbacks import FULL_DISTRIBUTION_SEED
+
+    class RecordStarts(TowardsTheOrigin):
+        def __init__(self) -> None:
+            super().__init__()
+            self.starts: list[np.ndarray] = []
+
+        def predict(self, observation, deterministic=False):
+            if not self.starts or self.fresh:
+                self.starts.append(np.array(observation))
+                self.fresh = False
+            return super().predict(observation, deterministic)
+
+        def reset(self) -> None:
+            super().reset()
+            self.fresh = True
+
+    seen = []
+    for run_seed in (1, 2):
+        policy = RecordStarts()
+        env = type(point_env)(seed=run_seed)  # the eval env of a run with another seed
+        evaluate(policy, env, episodes=4, placement="uniform", sigma=0.0, demo_placement=None,
+                 deterministic=True, seed=FULL_DISTRIBUTION_SEED)
+        seen.append(np.stack(policy.starts))
+    np.testing.assert_array_equal(seen[0], seen[1])
+    assert len({tuple(start) for start in seen[0]}) == 4  # four different placements

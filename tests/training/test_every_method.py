@@ -13,7 +13,7 @@ from wayex.training import TrainConfig, load_run, train
 
 pytestmark = pytest.mark.integration
 
-TINY = dict(steps=400, learning_starts=160, waypoint_warmup_steps=50, eval_freq=200, eval_episodes=1,
+TINY = dict(steps=400, learning_starts=160, waypoint_warmup_steps=50, eval_freq=200, eval_episodes=1, eval_full_episodes=1,
             batch_size=32, net_arch=(32, 32), progress=False, buffer_size=2000, pretrain_steps=50)
 CASES = [("door-open", dict(method=name)) for name in method_names() if name != "wayex"] + [
     ("door-open", dict(method="wayex", algo=algo, target=target))

@@ -30,9 +30,9 @@ from wayex.training.checkpoint import (
 )
 from wayex.training.plots import read_evaluations
 
-TINY = dict(learning_starts=160, waypoint_warmup_steps=50, eval_freq=200, eval_episodes=1, batch_size=32,
+TINY = dict(learning_starts=160, waypoint_warmup_steps=50, eval_freq=200, eval_episodes=1, eval_full_episodes=1, batch_size=32,
             net_arch=(32, 32), progress=False, buffer_size=2000, torch_threads=1)
-TINY_ARGS = ["--learning-starts", "160", "--waypoint-warmup-steps", "50", "--eval-freq", "200", "--eval-episodes", "1",
+TINY_ARGS = ["--learning-starts", "160", "--waypoint-warmup-steps", "50", "--eval-freq", "200", "--eval-episodes", "1", "--eval-full-episodes", "1",
              "--batch-size", "32", "--net-arch", "32", "32", "--buffer-size", "2000", "--torch-threads", "1", "--no-progress"]
 
 

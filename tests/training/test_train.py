@@ -14,7 +14,7 @@ from wayex.training import TrainConfig, load_run, train
 
 pytestmark = pytest.mark.integration
 
-TINY = dict(steps=300, learning_starts=100, waypoint_warmup_steps=50, eval_freq=150, eval_episodes=1,
+TINY = dict(steps=300, learning_starts=100, waypoint_warmup_steps=50, eval_freq=150, eval_episodes=1, eval_full_episodes=1,
             batch_size=32, net_arch=(32, 32), progress=False, buffer_size=1000)
 
 
@@ -31,9 +31,10 @@ def test_run_folder_has_every_output(wayex_run):
             "evaluations.csv", "learning_curve.png", "summary.json", "tb"} <= names
     rows = list(csv.DictReader(open(wayex_run.run_dir / "evaluations.csv")))
     assert [int(r["timesteps"]) for r in rows] == [0, 150, 300]
-    assert set(rows[0]) == {"timesteps", "success_demo", "success_sigma", "mean_return", "sigma", "best_waypoint",
+    assert set(rows[0]) == {"timesteps", "success_demo", "success_sigma", "success_full", "mean_return", "sigma", "best_waypoint",
                             "eval_best_waypoint", "eval_mean_best_waypoint", "wall_time", "demo_start"}
     assert {row["demo_start"] for row in rows} == {""}  # no --demo-starts
+    assert all(float(row["success_full"]) in (0.0, 1.0) for row in rows)  # one full-distribution episode each
     for row in rows:  # an episode starts at the demo's start, in waypoint 0's box
         assert int(row["eval_best_waypoint"]) >= 0 and 0 <= float(row["eval_mean_best_waypoint"]) <= int(row["eval_best_waypoint"])
     summary = json.loads((wayex_run.run_dir / "summary.json").read_text())

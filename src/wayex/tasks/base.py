@@ -11,6 +11,14 @@ import gymnasium as gym
 import numpy as np
 
 PlacementMode = Literal["demo", "uniform"]
+SigmaUnit = Literal["absolute", "range"]
+"""What sigma measures (knowledge expansion, Eq. 4).
+
+``absolute``: the placement's own units (metres, radians), the paper's reading; the noise is
+clipped to the valid range. ``range``: a share of each placement entry's valid range, so one
+sigma serves metres and radians alike; the noise is a normal truncated to the range (redrawn
+where it falls outside), which tends to the uniform distribution as sigma grows.
+"""
 """How a task env places the start and goal at reset.
 
 ``demo``: the demonstration's placement perturbed by N(0, sigma) per entry and clipped to the
@@ -103,6 +111,7 @@ class TaskEnv(gym.Env, abc.ABC):
     def __init__(self) -> None:
         super().__init__()
         self.sigma = 0.0
+        self.sigma_unit: SigmaUnit = "absolute"
         self.placement_mode: PlacementMode = "uniform"
         self.demo_placement: np.ndarray | None = None
         self._placement_rng = np.random.default_rng()
@@ -154,6 +163,15 @@ class TaskEnv(gym.Env, abc.ABC):
             raise ValueError(f"sigma must be a finite number >= 0, got {sigma}")
         self.sigma = float(sigma)
 
+    def set_sigma_unit(self, unit: SigmaUnit) -> None:
+        """What :meth:`set_sigma`'s sigma measures from the next reset on (:data:`SigmaUnit`).
+
+        :param unit: ``absolute`` (the paper's) or ``range``.
+        """
+        if unit not in ("absolute", "range"):
+            raise ValueError(f"sigma unit must be 'absolute' or 'range', got {unit!r}")
+        self.sigma_unit = unit
+
     def set_placement(self, mode: PlacementMode, demo_placement: np.ndarray | None = None) -> None:
         """Choose how the next resets place start and goal.
 
@@ -180,12 +198,58 @@ class TaskEnv(gym.Env, abc.ABC):
         if self.placement_mode == "uniform":
             return self._placement_rng.uniform(low, high)
         assert self.demo_placement is not None
+        if self.sigma_unit == "range" and self.sigma > 0:
+            return truncated_normal(self._placement_rng, self.demo_placement, self.sigma * (high - low), low, high)
         noise = self._placement_rng.normal(0.0, self.sigma, size=low.shape) if self.sigma > 0 else 0.0
         return np.clip(self.demo_placement + noise, low, high)
 
     def _seed_placement(self, seed: int | None) -> None:
         if seed is not None:
             self._placement_rng = np.random.default_rng(seed)
+
+
+def truncated_normal(
+    rng: np.random.Generator, mean: np.ndarray, std: np.ndarray, low: np.ndarray, high: np.ndarray, *, tries: int = 100,
+) -> np.ndarray:
+    """A draw of N(mean, std) truncated to [low, high], per entry, by rejection.
+
+    An entry whose std is below its range's width proposes from the normal and keeps a draw inside
+    the range; a wider one proposes uniformly over the range and keeps a draw with the normal's
+    density ratio, so that neither proposal is rejected more than about 2 times in 3 (with the mean
+    inside the range). An entry still rejected after ``tries`` rounds is clipped.
+
+    >>> rng = np.random.default_rng(0)
+    >>> x = truncated_normal(rng, np.zeros(3), np.full(3, 10.0), np.full(3, -1.0), np.ones(3))
+    >>> bool(np.all(np.abs(x) <= 1))
+    True
+
+    :param rng: the generator.
+    :param mean: centre (N,).
+    :param std: standard deviation per entry (N,), >= 0.
+    :param low: lower bound (N,).
+    :param high: upper bound (N,).
+    :param tries: rejection rounds before clipping.
+    """
+    mean = np.asarray(mean, dtype=np.float64)
+    std = np.asarray(std, dtype=np.float64)
+    low = np.asarray(low, dtype=np.float64)
+    high = np.asarray(high, dtype=np.float64)
+    wide = std > (high - low)
+    draw = mean.copy()
+    pending = std > 0
+    for _ in range(tries):
+        if not pending.any():
+            break
+        normal = mean + rng.normal(0.0, 1.0, size=mean.shape) * std
+        uniform = rng.uniform(low, high)
+        ratio = np.exp(-0.5 * ((uniform - mean) / np.where(std > 0, std, 1.0)) ** 2)
+        keep_uniform = rng.uniform(size=mean.shape) < ratio
+        proposal = np.where(wide, uniform, normal)
+        accepted = pending & np.where(wide, keep_uniform, (normal >= low) & (normal <= high))
+        draw[accepted] = proposal[accepted]
+        pending &= ~accepted
+    draw[pending] = mean[pending]
+    return np.clip(draw, low, high)
 
 
 class StoredPlacementTaskEnv(TaskEnv):

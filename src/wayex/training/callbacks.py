@@ -22,28 +22,43 @@ from wayex.training.evaluation import evaluate
 from wayex.training.plots import plot_learning_curve
 
 EVAL_COLUMNS = (
-    "timesteps", "success_demo", "success_sigma", "mean_return", "sigma", "best_waypoint",
+    "timesteps", "success_demo", "success_sigma", "success_full", "mean_return", "sigma", "best_waypoint",
     "eval_best_waypoint", "eval_mean_best_waypoint", "wall_time", "demo_start",
 )
-"""``evaluations.csv``'s columns. ``best_waypoint``: the highest waypoint box a training episode has
+"""``evaluations.csv``'s columns. ``success_full``: success on the task's full start/goal
+distribution, at the same placements in every run of a task (empty with ``eval_full_episodes`` 0);
+``best_waypoint``: the highest waypoint box a training episode has
 entered so far; ``eval_best_waypoint`` / ``eval_mean_best_waypoint``: the highest one this
 evaluation's episodes at the demo's start/goal entered, and its mean over them (-1: none);
 ``demo_start``: with ``--demo-starts``, the demo state the curriculum starts its episodes from
 (empty without)."""
 
 
-def evaluation_rank(row: dict[str, float]) -> tuple[float, float]:
-    """How evaluation rows are ranked for the run's best policy: success at the demo's start/goal,
-    then (where success ties, 0 above all) how far along the demo the episodes got on average.
+FULL_DISTRIBUTION_SEED = 7_000_000
+"""Placement seed of the first full-distribution evaluation episode (episode i: this + i), the same
+for every run, so that the runs of a task are measured on the same placements."""
+
+
+def _number(row: dict[str, Any], key: str) -> float:
+    value = row.get(key)
+    return -1.0 if value is None or (isinstance(value, float) and math.isnan(value)) else float(value)
+
+
+def evaluation_rank(row: dict[str, Any]) -> tuple[float, float, float]:
+    """How evaluation rows are ranked for the run's best policy: success on the full start/goal
+    distribution, then at the demo's start/goal, then (where both tie, 0 above all) how far along
+    the demo the episodes got on average. A missing or empty value (an older row) ranks lowest.
 
     >>> evaluation_rank({"success_demo": 0.2, "eval_mean_best_waypoint": 30.0}) > evaluation_rank(
     ...     {"success_demo": 0.0, "eval_mean_best_waypoint": 80.0})
     True
+    >>> evaluation_rank({"success_full": 0.5, "success_demo": 0.5}) > evaluation_rank(
+    ...     {"success_full": 0.3, "success_demo": 1.0})
+    True
 
     :param row: an ``evaluations.csv`` row.
     """
-    reach = row.get("eval_mean_best_waypoint", -1.0)
-    return float(row["success_demo"]), -1.0 if math.isnan(reach) else float(reach)  # NaN (an older row): lowest
+    return _number(row, "success_full"), float(row["success_demo"]), _number(row, "eval_mean_best_waypoint")
 
 
 class EvaluationCallback(BaseCallback):
@@ -68,6 +83,8 @@ class EvaluationCallback(BaseCallback):
         (:func:`evaluation_rank`; the first evaluation always does), after ``on_evaluation``:
         it saves the best policy.
     :param demo_starts: the demo-start curriculum (``--demo-starts``), whose start each row records; or None.
+    :param full_episodes: episodes from the task's full start/goal distribution per evaluation
+        (``success_full``; 0: none), from :data:`FULL_DISTRIBUTION_SEED` on.
     """
 
     def __init__(
@@ -87,8 +104,10 @@ class EvaluationCallback(BaseCallback):
         rewarder: WaypointRewarder | None = None,
         on_best: Callable[[dict[str, float]], None] | None = None,
         demo_starts: DemoStartSchedule | None = None,
+        full_episodes: int = 0,
     ) -> None:
         super().__init__()
+        self.full_episodes = full_episodes
         self.rewarder = rewarder
         self.demo_starts = demo_starts
         self.on_best = on_best
@@ -170,10 +189,18 @@ class EvaluationCallback(BaseCallback):
             if sigma > 0
             else at_demo  # the same placement: no need to play it twice
         )
+        at_full = (
+            evaluate(self.eval_policy or self.model, self.eval_env, placement="uniform", sigma=0.0,
+                     seed=FULL_DISTRIBUTION_SEED, episodes=self.full_episodes, demo_placement=self.demo_placement,
+                     deterministic=self.deterministic)
+            if self.full_episodes > 0
+            else None
+        )
         row = {
             "timesteps": self.num_timesteps,
             "success_demo": at_demo.success_rate,
             "success_sigma": at_sigma.success_rate,
+            "success_full": at_full.success_rate if at_full is not None else None,
             "mean_return": at_demo.mean_return,
             "sigma": sigma,
             "best_waypoint": self.best_waypoint,
@@ -185,6 +212,8 @@ class EvaluationCallback(BaseCallback):
         self.rows.append(row)
         self.logger.record("eval/success_demo", at_demo.success_rate)
         self.logger.record("eval/success_sigma", at_sigma.success_rate)
+        if at_full is not None:
+            self.logger.record("eval/success_full", at_full.success_rate)
         self.logger.record("eval/mean_return", at_demo.mean_return)
         self._write_rows()
         if self.on_evaluation is not None:

@@ -40,7 +40,9 @@ _NOT_TASK_SETTINGS = ("task", "method", "algo", "seed", "given", "task_defaults"
 """What a run is, rather than how it trains: no task's own settings may set these."""
 
 
-SETTINGS_BEFORE_THEY_EXISTED: dict[str, Any] = {"observe_waypoints": False, "threshold_steps": "both", "task_defaults": False}
+SETTINGS_BEFORE_THEY_EXISTED: dict[str, Any] = {
+    "observe_waypoints": False, "threshold_steps": "both", "task_defaults": False, "eval_full_episodes": 0,
+}
 """What a run did where its config.yaml predates an option (0.1.0's behaviour)."""
 
 
@@ -144,6 +146,8 @@ class TrainConfig:
     """Window success rate at which sigma grows."""
     expansion_sigma_step: float = 0.001
     """sigma increment of Eq. 4."""
+    expansion_sigma_unit: Literal["absolute", "range"] = "absolute"
+    """What sigma measures: absolute (the placement's own units, metres and radians, the paper's) or range (a share of each placement entry's valid range, the noise a normal truncated to it, so that one rule serves every task and sigma near 1 is close to the full distribution; not in the paper, docs/design.md)."""
     demo_starts: float = 0.0
     """Share of the training episodes (0-1) that start from a later state of the demo, moved back towards its start as the agent learns to finish from it (a backward curriculum, Salimans and Chen 2018; not in the paper): the agent explores the demo's later moves, such as a lift after a grasp. Needs the simulator states that `wayex demo record` keeps on Meta-World tasks; 0: off, the paper (docs/design.md)."""
     demo_start_step: int = 5
@@ -158,6 +162,8 @@ class TrainConfig:
     """Evaluate every this many env steps."""
     eval_episodes: int = 10
     """Episodes per evaluation and placement (demo start/goal, current sigma)."""
+    eval_full_episodes: int = 20
+    """Episodes per evaluation from the task's full start/goal distribution (success_full), at placements that are the same for every run of a task (0: none)."""
     checkpoint_freq: int | None = None
     """Write a resumable checkpoint (model, replay buffer, rewarder, curriculum, RNG) every this many env steps (none: after every evaluation; 0: only on Ctrl-C). Removed when the run finishes, unless --keep-checkpoint."""
     keep_checkpoint: bool = False
@@ -240,6 +246,10 @@ class TrainConfig:
         for name in ("steps", "batch_size", "buffer_size", "eval_freq", "eval_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.eval_full_episodes < 0:
+            raise ConfigError(f"--eval-full-episodes must be >= 0 (0: no full-distribution evaluation), got {self.eval_full_episodes}")
+        if self.expansion_sigma_unit not in ("absolute", "range"):
+            raise ConfigError(f"--expansion-sigma-unit must be absolute or range, got {self.expansion_sigma_unit!r}")
         if self.checkpoint_freq is not None and self.checkpoint_freq < 0:
             raise ValueError(f"--checkpoint-freq must be >= 0 (0: only on Ctrl-C) or none, got {self.checkpoint_freq}")
         if self.far_bootstrap is None:

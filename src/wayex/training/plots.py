@@ -16,7 +16,7 @@ def read_evaluations(path: str | Path) -> list[dict[str, float]]:
 
 
 def plot_learning_curve(evaluations_csv: str | Path, out_png: str | Path, *, title: str = "") -> None:
-    """Success rate (demo start/goal and current sigma) and sigma against env steps, and below it
+    """Success rate (demo start/goal, current sigma and the full start/goal distribution) and sigma against env steps, and below it
     how far along the demo the runs got (waypoint index) and, with ``--demo-starts``, the demo
     state the curriculum starts training episodes from, as a PNG.
 
@@ -34,6 +34,9 @@ def plot_learning_curve(evaluations_csv: str | Path, out_png: str | Path, *, tit
     fig, (ax, reach) = plt.subplots(2, 1, figsize=(6.4, 6.4), sharex=True, gridspec_kw={"height_ratios": [3, 2]})
     ax.plot(steps, [r["success_demo"] for r in rows], marker="o", label="demo start/goal")
     ax.plot(steps, [r["success_sigma"] for r in rows], marker="s", label="current sigma")
+    full = [r.get("success_full", math.nan) for r in rows]
+    if any(math.isfinite(x) for x in full):
+        ax.plot(steps, full, marker="^", color="black", label="full distribution")
     ax.set_ylabel("success rate")
     ax.set_ylim(-0.03, 1.03)
     ax.grid(alpha=0.3)

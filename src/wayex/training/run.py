@@ -398,6 +398,7 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
             save_demos(run_dir / DEMO_FILE, [demo] + [d for d in demos if d is not demo])
 
     train_env.set_placement("demo", demo.placement)
+    train_env.set_sigma_unit(config.expansion_sigma_unit)
     rewarder: WaypointRewarder | None = None
     schedule = SigmaSchedule(
         ExpansionConfig(
@@ -424,6 +425,7 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
 
     eval_env = entry.make_env(seed=config.seed + 1)
     closing.callback(eval_env.close)
+    eval_env.set_sigma_unit(config.expansion_sigma_unit)
 
     def save_best(row: dict[str, float]) -> None:
         # best.json last: it names the evaluation that the files beside it belong to
@@ -449,6 +451,7 @@ def _run_closing(config: TrainConfig, run_dir: Path, *, resume: bool, closing: c
         rewarder=rewarder if rewarder is not None else build_rewarder(config, demo),
         on_best=save_best,
         demo_starts=starts,
+        full_episodes=config.eval_full_episodes,
     )
     progress = ProgressCallback(config.steps, schedule, enabled=config.progress, demo_starts=starts)
     task_env = train_env.unwrapped
