@@ -1,0 +1,474 @@
+"""The tables of docs/results.md, computed from the committed run files under docs/results/.
+
+Every number in the tables comes from a file committed under ``docs/results/``: a run folder's
+``evaluations.csv`` (read with :func:`wayex.training.plots.read_evaluations`), a run folder's
+``best.json`` and ``wayex eval`` JSONs (``eval_seed*_n*.json``), a benchmark script's JSON
+(``benchmarks/<task>.py`` writes ``docs/results/<name>.json``) or a sweep's ``summary.csv``.
+Nothing is trained or evaluated here.
+
+    python benchmarks/results_tables.py > /tmp/tables.md       # print every table as Markdown
+    python benchmarks/results_tables.py --check docs/results.md  # exit 1 if the page's tables differ
+
+Each table (and each note computed with it) is printed after a marker line
+``<!-- results_tables: NAME -->`` and ends at the next blank line; ``--check`` compares each such
+block of the page with the block printed here.
+
+Columns:
+
+* **steps to 80 %**: the first evaluation (10 stochastic episodes at the demo's start/goal, every
+  5,000 env steps) with success >= 0.8; otherwise "not reached" and the best evaluation (the
+  first with the highest success).
+* **steps**: env steps trained (a run stopped with Ctrl-C past its last evaluation: its
+  ``summary.json``'s).
+* **final / best**: the last evaluation's success at the demo's start/goal, and the best one's.
+* **best policy, new episodes**: ``wayex eval RUN --best --episodes N`` (stochastic) of the policy
+  of the step named, at the demo's start/goal (``placements.demo``); "last" is the run's final policy.
+* **full distribution**: success on the task's full start/goal distribution: the ``success_full``
+  column of ``evaluations.csv`` where a run recorded it (final / best), else the
+  ``full_distribution`` entry of the ``wayex eval`` JSONs; "not measured" where neither exists.
+* **wall-clock**: the ``wall_time`` column of ``evaluations.csv`` at the first 80 % evaluation ("to
+  80 %") and at the run's last evaluation ("run"), in minutes (counted from the run's start, resumes included; a branch
+  of a checkpoint counts its parent's time too); a benchmark JSON has the run's total only
+  (``wall_time_s``). All runs were on a 2-core CPU machine (no GPU).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import re
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from wayex.training.plots import read_evaluations  # noqa: E402
+
+RESULTS = ROOT / "docs" / "results"
+LINK_PREFIX = "results/"  # links as seen from docs/results.md
+MARKER = "<!-- results_tables: {} -->"
+
+
+# --------------------------------------------------------------------------------------------- logs
+
+
+@dataclass
+class Log:
+    """One run's evaluations: env steps, success at the demo's start/goal, and what else was recorded."""
+
+    steps: list[float]
+    success: list[float]
+    wall: list[float] | None = None          # per evaluation, seconds from the run's start
+    total_wall: float | None = None          # seconds, where only the total is known
+    success_full: list[float] | None = None  # success on the full start/goal distribution, where recorded
+    total_steps: float | None = None         # env steps trained, where a run stopped past its last evaluation
+
+    @property
+    def trained(self) -> float:
+        return max(self.steps[-1], self.total_steps or 0)
+
+
+def csv_log(*paths: str) -> Log:
+    """The evaluations of one run from one or more ``evaluations*.csv`` (relative to docs/results/),
+    in order: each later file adds its rows past the last step of the ones before (a run trained on,
+    or a branch of its checkpoint)."""
+    rows: list[dict[str, float]] = []
+    for p in paths:
+        new = read_evaluations(RESULTS / p)
+        last = rows[-1]["timesteps"] if rows else -math.inf
+        for r in new:
+            if r["timesteps"] > last:
+                rows.append(r)
+            else:  # the overlap must be the same evaluation
+                old = next(o for o in rows if o["timesteps"] == r["timesteps"])
+                if old["success_demo"] != r["success_demo"]:
+                    raise ValueError(f"{p}: step {r['timesteps']:.0f} differs from the log before it")
+    full = [r.get("success_full", math.nan) for r in rows]
+    summary = (RESULTS / paths[-1]).parent / "summary.json"  # the steps a run stopped at (Ctrl-C)
+    total = json.loads(summary.read_text())["timesteps"] if summary.exists() else None
+    return Log(steps=[r["timesteps"] for r in rows], success=[r["success_demo"] for r in rows],
+               wall=[r["wall_time"] for r in rows],
+               success_full=full if any(math.isfinite(x) for x in full) else None, total_steps=total)
+
+
+def bench_log(name: str, variant: str, seed: int) -> Log:
+    """One run of a benchmark script's JSON (``docs/results/<name>``)."""
+    data = json.loads((RESULTS / name).read_text())
+    (run,) = [r for r in data["runs"] if r["variant"] == variant and r["seed"] == seed]
+    return Log(steps=[float(t) for t in run["timesteps"]], success=[float(s) for s in run["success_demo"]],
+               total_wall=run.get("wall_time_s"))
+
+
+def sweep_log(summary: str, cell: str) -> Log:
+    """One cell of a sweep's ``summary.csv``."""
+    with open(RESULTS / summary, newline="") as handle:
+        rows = [r for r in csv.DictReader(handle) if r["cell"] == cell]
+    if not rows:
+        raise ValueError(f"{summary}: no cell {cell}")
+    return Log(steps=[float(r["timesteps"]) for r in rows], success=[float(r["success_demo"]) for r in rows],
+               wall=[float(r["wall_time"]) for r in rows])
+
+
+# ------------------------------------------------------------------------------------------- format
+
+
+def k(steps: float) -> str:
+    """45000 -> '45k', 102448 -> '102.4k'."""
+    return f"{steps / 1000:.0f}k" if steps % 1000 == 0 else f"{steps / 1000:.1f}k"
+
+
+def rate(x: float) -> str:
+    """A success rate of 10 evaluation episodes."""
+    return f"{x:.1f}"
+
+
+def minutes(seconds: float | None) -> str:
+    return "-" if seconds is None else f"{seconds / 60:.0f}"
+
+
+def first_at_least(log: Log, bar: float = 0.8) -> int | None:
+    return next((i for i, s in enumerate(log.success) if s >= bar), None)
+
+
+def best_index(values: list[float]) -> int:
+    """The first evaluation with the highest value."""
+    top = max(values)
+    return next(i for i, v in enumerate(values) if v == top)
+
+
+# --------------------------------------------------------------------------------------------- rows
+
+
+@dataclass
+class Eval:
+    """A ``wayex eval`` JSON of a run folder, and the step of the policy it evaluated.
+
+    ``policy`` is "best" (the step in the folder's ``best.json``), "last" (the step in the folder's
+    ``summary.json`` where it has one) or a step such as "900k" that the file's name carries.
+    """
+
+    path: str
+    policy: str = "best"
+
+    def label(self) -> str:
+        folder = (RESULTS / self.path).parent
+        if self.policy == "best":
+            return k(json.loads((folder / "best.json").read_text())["timesteps"])
+        if self.policy == "last":
+            summary = folder / "summary.json"
+            return f"last ({k(json.loads(summary.read_text())['timesteps'])})" if summary.exists() else "last"
+        return self.policy
+
+    def placements(self) -> dict:
+        data = json.loads((RESULTS / self.path).read_text())
+        if data.get("deterministic"):
+            raise ValueError(f"{self.path}: the tables use stochastic evaluations only")
+        return data["placements"]
+
+
+def eval_cell(e: Eval, placement: str) -> str:
+    p = e.placements()[placement]
+    hits = round(p["success_rate"] * p["episodes"])
+    return f"{e.label()}: {p['success_rate']:.2f} ({hits}/{p['episodes']})"
+
+
+@dataclass
+class Row:
+    config: str       # Markdown; printed on the first of consecutive rows with the same text
+    seed: str
+    log: Log
+    files: list[str]  # paths under docs/results/
+    evals: list[Eval] = field(default_factory=list)
+
+    def cells(self) -> list[str]:
+        log = self.log
+        reached = first_at_least(log)
+        if reached is not None:
+            to80 = k(log.steps[reached])
+        elif max(log.success) > 0:
+            b = best_index(log.success)
+            to80 = f"not reached (best {rate(log.success[b])} at {k(log.steps[b])})"
+        else:
+            to80 = "not reached (no success)"
+        b = best_index(log.success)
+        final_best = f"{rate(log.success[-1])} / {rate(log.success[b])}"
+        new_eps = "; ".join(eval_cell(e, "demo") for e in self.evals) or "-"
+        if log.success_full is not None:
+            full = [x for x in log.success_full if math.isfinite(x)]
+            fb = best_index(full)
+            full_cell = f"{rate(full[-1])} / {rate(full[fb])} (final / best)"
+        elif self.evals:
+            full_cell = "; ".join(eval_cell(e, "full_distribution") for e in self.evals)
+        else:
+            full_cell = "not measured"
+        if log.wall is not None:
+            wall = f"run: {minutes(log.wall[-1])}"
+            if reached is not None:
+                wall = f"to 80 %: {minutes(log.wall[reached])} · " + wall
+        else:  # a benchmark JSON keeps the run's total only
+            wall = f"run: {minutes(log.total_wall)}"
+        files = ", ".join(f"[{f.rstrip('/')}]({LINK_PREFIX}{f})" for f in self.files)
+        return [self.seed, k(log.trained), to80, final_best, new_eps, full_cell, wall, files]
+
+
+HEADER = ["configuration", "seed", "steps", "steps to 80 % at the demo", "final / best at the demo",
+          "`wayex eval`, new episodes: at the demo", "full distribution", "wall-clock, min", "files"]
+
+
+def table(rows: list[Row]) -> str:
+    lines = ["| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
+    previous = None
+    for row in rows:
+        config = row.config if row.config != previous else ""
+        previous = row.config
+        lines.append("| " + " | ".join([config] + row.cells()) + " |")
+    return "\n".join(lines)
+
+
+CONTROL_HEADER = ["method (needs)", "seed", "steps", "steps to 80 % at the demo", "final / best at the demo",
+                  "wall-clock, min", "files"]
+
+
+def control_table(rows: list[Row]) -> str:
+    """The door-open controls: no ``wayex eval`` JSONs, so no columns for them."""
+    lines = ["| " + " | ".join(CONTROL_HEADER) + " |", "|" + "---|" * len(CONTROL_HEADER)]
+    previous = None
+    for row in rows:
+        c = row.cells()
+        config = row.config if row.config != previous else ""
+        previous = row.config
+        lines.append("| " + " | ".join([config, c[0], c[1], c[2], c[3], c[6], c[7]]) + " |")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------- the runs
+
+OLD_DOOR = ("the first defaults (until 2026-12-14: 5 cm boxes, no observed score, no near slope): "
+            "`python benchmarks/door_open.py --steps 100000 --seeds 0 1 2`")
+
+
+def door_open() -> list[Row]:
+    cfg = ("`wayex train door-open` (`wayex` preset; run as `python benchmarks/door_open.py --name door_open_observe "
+           "--variants wayex-observe-slope`)")
+    rows = [Row(cfg, str(s), bench_log("door_open_observe.json", "wayex-observe-slope", s), ["door_open_observe.json"])
+            for s in (0, 1, 2)]
+    rows += [Row(OLD_DOOR, str(s), bench_log("door_open.json", "wayex-bound", s), ["door_open.json"]) for s in (0, 1, 2)]
+    rows.append(Row("the same with `--target paper` (the paper's literal target; variant `wayex-paper`)", "0",
+                    bench_log("door_open.json", "wayex-paper", 0), ["door_open.json"]))
+    return rows
+
+
+def door_open_controls() -> list[Row]:
+    rows = [Row("SAC (S): SAC on the sparse reward alone (nothing)", str(s), bench_log("door_open.json", "sac-sparse", s),
+                ["door_open.json"]) for s in (0, 1)]
+    for variant, name in (("wayex-bound", "WayEx, first defaults (one state-only demo)"),
+                          ("sac-sparse", "SAC (S) (nothing)"),
+                          ("sac-dense", "SAC (D) (the task's dense reward)"),
+                          ("her", "HER (nothing)"),
+                          ("sac-rb", "SAC + RB (one demo with actions)"),
+                          ("sac-mcac", "SAC + MCAC (one demo with actions)"),
+                          ("awac", "AWAC (one demo with actions, 25k pre-training steps)"),
+                          ("awac-mcac", "AWAC + MCAC (as AWAC)")):
+        rows.append(Row(name + ", `door_open_baselines`", "0", bench_log("door_open_baselines.json", variant, 0),
+                        ["door_open_baselines.json"]))
+    for method, name in (("wayex-bound", "WayEx, first defaults"), ("sac-sparse", "SAC (S)"), ("sac-dense", "SAC (D)")):
+        for s in (0, 1):
+            rows.append(Row(name + ", sweep `quick_door_pick`", str(s),
+                            sweep_log("quick_door_pick/summary.csv", f"door-open__{method}__s{s}"),
+                            ["quick_door_pick/summary.csv"]))
+    return rows
+
+
+def peg_insert_side() -> list[Row]:
+    s2_preset = ("`wayex train peg-insert-side --seed 2` (`wayex` preset: `--target-entropy 0 --near-window 13 "
+                 "--inside-progress 1 --demo-starts 0.5 --demo-start-min-success 0.1 --fast-update`; run with "
+                 "those options to 450k, then trained on with `wayex train --resume`)")
+    return [
+        Row("`wayex train peg-insert-side --seed 0` (`wayex` preset: the task's own settings, 800k budget; stopped)", "0",
+            csv_log("peg_insert_side_task_settings_s0/evaluations.csv"), ["peg_insert_side_task_settings_s0/"],
+            [Eval("peg_insert_side_task_settings_s0/eval_seed12345_n20_best.json")]),
+        Row(s2_preset, "2",
+            csv_log("peg_insert_side_demo_starts_min01_s2/evaluations_to_540k.csv",
+                    "peg_insert_side_demo_start_target_entropy_s2/control/evaluations.csv"),
+            ["peg_insert_side_demo_starts_min01_s2/", "peg_insert_side_demo_start_target_entropy_s2/control/"],
+            [Eval("peg_insert_side_demo_start_target_entropy_s2/control/eval_seed12345_n50_best.json"),
+             Eval("peg_insert_side_demo_start_target_entropy_s2/control/eval_seed12345_n50.json", "last (820k)")]),
+        Row("the same run's checkpoint at 544k trained on with `--demo-start-target-entropy -4` (a branch)", "2",
+            csv_log("peg_insert_side_demo_starts_min01_s2/evaluations_to_540k.csv",
+                    "peg_insert_side_demo_start_target_entropy_s2/lower_entropy/evaluations.csv"),
+            ["peg_insert_side_demo_start_target_entropy_s2/"],
+            [Eval("peg_insert_side_demo_start_target_entropy_s2/lower_entropy/eval_seed12345_n50_best.json"),
+             Eval("peg_insert_side_demo_start_target_entropy_s2/lower_entropy/eval_seed12345_n50.json", "last")]),
+        Row("before the task had settings of its own, given: `--target-entropy 0 --near-window 13 --inside-progress 1 "
+            "--demo-starts 0.5` (the curriculum at its library default, 0.2), trained on with `--resume`", "2",
+            csv_log("peg_insert_side_demo_starts_s2_850k/evaluations_to_930k.csv"),
+            ["peg_insert_side_demo_starts_s2/", "peg_insert_side_demo_starts_s2_550k/", "peg_insert_side_demo_starts_s2_850k/"],
+            [Eval("peg_insert_side_demo_starts_s2_850k/eval_seed12345_n50_best.json"),
+             Eval("peg_insert_side_demo_starts_s2_850k/eval_seed12345_n50_best_900k.json", "900k")]),
+        Row("the same with `--demo-starts 0.25`", "2", csv_log("peg_insert_side_demo_starts_025_s2/evaluations.csv"),
+            ["peg_insert_side_demo_starts_025_s2/"],
+            [Eval("peg_insert_side_demo_starts_025_s2/eval_seed12345_n20_best.json")]),
+        Row("no demo starts: `--target-entropy 0 --near-window 13 --inside-progress 1`", "2",
+            csv_log("peg_insert_side_s2_rs_lift_settings/evaluations.csv"), ["peg_insert_side_s2_rs_lift_settings/"]),
+        Row("older defaults (library defaults, no task settings): `wayex train peg-insert-side --steps N --seed S`", "0",
+            csv_log("peg_insert_side_defaults/evaluations.csv"), ["peg_insert_side_defaults/"]),
+        Row("older defaults (library defaults, no task settings): `wayex train peg-insert-side --steps N --seed S`", "1",
+            csv_log("peg_insert_side_s1_120k/evaluations.csv"), ["peg_insert_side_s1_120k/"]),
+        Row("older defaults (library defaults, no task settings): `wayex train peg-insert-side --steps N --seed S`", "2",
+            csv_log("peg_insert_side_s2_150k/evaluations.csv"), ["peg_insert_side_s2_150k/"]),
+    ]
+
+
+PEG_DIAGNOSTICS = ["peg_insert_side_s2_pink", "peg_insert_side_s2_pink_from_152k", "peg_insert_side_s2_red_from_220k",
+                   "peg_insert_side_s2_white_300k_to_360k", "peg_insert_side_s2_injected_lift_from_300k"]
+
+
+def peg_diagnostics_note() -> str:
+    """One line on the seed-2 diagnostics without demo starts (colored noise, a hand-written lift)."""
+    logs = {d: csv_log(f"{d}/evaluations.csv") for d in PEG_DIAGNOSTICS}
+    top = max(max(log.success) for log in logs.values())
+    longest = max(log.steps[-1] for log in logs.values())
+    links = ", ".join(f"[{d.removeprefix('peg_insert_side_')}]({LINK_PREFIX}{d}/)" for d in PEG_DIAGNOSTICS)
+    return (f"Diagnostic runs and branches of seed 2 without demo starts (pink and red exploration noise, a "
+            f"hand-written lift in the training roll-outs; up to {k(longest)} steps): best success at the demo "
+            f"in any evaluation {rate(top)} ({links}).")
+
+
+def assembly() -> list[Row]:
+    cfg = "`wayex train assembly` (`wayex` preset: `--demo-starts 0.5`, 150k)"
+    bench_cfg = cfg[:-1] + "; seeds 0 and 1 as `python benchmarks/assembly.py --variants wayex-demo-starts`)"
+    return [
+        Row(bench_cfg, "0", csv_log("assembly_demo_starts_s0/evaluations.csv"), ["assembly_demo_starts_s0/"],
+            [Eval("assembly_demo_starts_s0/eval_seed12345_n20_best.json"),
+             Eval("assembly_demo_starts_s0/eval_seed12345_n20.json", "last")]),
+        Row(bench_cfg, "1", csv_log("assembly_demo_starts_s1/evaluations.csv"), ["assembly_demo_starts_s1/"],
+            [Eval("assembly_demo_starts_s1/eval_seed12345_n20_best.json")]),
+        Row(bench_cfg, "2", csv_log("assembly_task_settings_s2/evaluations.csv"), ["assembly_task_settings_s2/"],
+            [Eval("assembly_task_settings_s2/eval_seed12345_n20_best.json")]),
+        Row(bench_cfg, "3 (stopped)", csv_log("assembly_task_settings_s3/evaluations.csv"), ["assembly_task_settings_s3/"]),
+        Row("older defaults, no demo starts: `wayex train assembly --steps 100000`", "0",
+            csv_log("assembly_100k/evaluations.csv"), ["assembly_100k/", "assembly_eval_reach_100k/", "assembly_defaults/"]),
+        Row("the same with the nut height at weight 3 (`--feature-scale 1 1 1 1 1 3 2`)", "0",
+            csv_log("assembly_nut_height/evaluations.csv"), ["assembly_nut_height/", "assembly_nut_height_pink/"]),
+        Row("control: SAC (S) with the same demo starts (`--variants sac-sparse-demo-starts`)", "0",
+            csv_log("assembly_sac_sparse_demo_starts_s0/evaluations.csv"), ["assembly_sac_sparse_demo_starts_s0/"],
+            [Eval("assembly_sac_sparse_demo_starts_s0/eval_seed12345_n20_best.json")]),
+        Row("control: SAC (S) with the same demo starts (`--variants sac-sparse-demo-starts`)", "1",
+            csv_log("assembly_sac_sparse_demo_starts_s1/evaluations.csv"), ["assembly_sac_sparse_demo_starts_s1/"]),
+    ]
+
+
+def pick_and_place() -> list[Row]:
+    cfg = ("`wayex train pick-and-place` (`wayex` preset: entropy target -2; run as `python benchmarks/pick_and_place.py "
+           "--name pick_and_place_te2 -- --target-entropy -2`)")
+    rows = [Row(cfg, str(s), bench_log("pick_and_place_te2.json", "wayex-bound", s), ["pick_and_place_te2.json"])
+            for s in (0, 1, 2)]
+    te0 = "older defaults, entropy target 0: `python benchmarks/pick_and_place.py --name NAME --seeds S`"
+    rows += [Row(te0, "0", bench_log("pick_and_place_defaults.json", "wayex-bound", 0), ["pick_and_place_defaults.json"]),
+             Row(te0, "1", bench_log("pick_and_place_s1.json", "wayex-bound", 1), ["pick_and_place_s1.json"]),
+             Row(te0, "2", bench_log("pick_and_place_s2.json", "wayex-bound", 2), ["pick_and_place_s2.json"]),
+             Row("the same with `--inside-progress 1`", "2", bench_log("pick_and_place_progress.json", "wayex-bound", 2),
+                 ["pick_and_place_progress.json"]),
+             Row("the first defaults (5 cm boxes, no observed score, no near slope): "
+                 "`python benchmarks/pick_and_place.py --steps 30000`", "0", bench_log("pick_and_place.json", "wayex-bound", 0), ["pick_and_place.json"]),
+             Row("control: SAC (S), entropy target -2", "1", bench_log("pick_and_place_te2_sac.json", "sac-sparse", 1),
+                 ["pick_and_place_te2_sac.json"]),
+             Row("control: SAC (S), entropy target 0", "0", bench_log("pick_and_place_defaults.json", "sac-sparse", 0),
+                 ["pick_and_place_defaults.json"]),
+             Row("control: SAC (S) (`python benchmarks/pick_and_place.py --steps 30000`)", "0", bench_log("pick_and_place.json", "sac-sparse", 0),
+                 ["pick_and_place.json"])]
+    return rows
+
+
+def rs_door() -> list[Row]:
+    cfg = "`wayex train rs-door` (`wayex` preset; run as `python benchmarks/rs_door.py --name rs_door_defaults`)"
+    rows = [Row(cfg, str(s), bench_log("rs_door_defaults.json", "wayex-bound", s), ["rs_door_defaults.json"])
+            for s in (0, 1, 2)]
+    rows += [Row("the same with the gripper at full weight (`--feature-scale 1 1 1 0.32 1`)", "2",
+                 bench_log("rs_door_gripper.json", "wayex-bound", 2), ["rs_door_gripper.json"]),
+             Row("the same with the entropy target 0 (`--target-entropy 0`)", "0",
+                 bench_log("rs_door_te0.json", "wayex-bound", 0), ["rs_door_te0.json"])]
+    rows += [Row("control: SAC (S)", str(s), bench_log("rs_door_defaults.json", "sac-sparse", s), ["rs_door_defaults.json"])
+             for s in (0, 1, 2)]
+    return rows
+
+
+def rs_lift() -> list[Row]:
+    cfg = ("`wayex train rs-lift` (`wayex` preset: `--near-window 5 --inside-progress 1`, entropy target 0; "
+           "seeds 0 and 1 run as `python benchmarks/rs_lift.py --name rs_lift_nw_progress` with those options)")
+    return [
+        Row(cfg, "0", bench_log("rs_lift_nw_progress.json", "wayex-bound", 0), ["rs_lift_nw_progress.json"]),
+        Row(cfg, "1", bench_log("rs_lift_nw_progress.json", "wayex-bound", 1), ["rs_lift_nw_progress.json"]),
+        Row(cfg, "2", bench_log("rs_lift_s2.json", "wayex-bound", 2), ["rs_lift_s2.json"]),
+        Row("older: entropy target 0 and `--near-window 5` only", "0",
+            bench_log("rs_lift_near_window.json", "wayex-bound", 0), ["rs_lift_near_window.json"]),
+        Row("older: entropy target 0 only (with the yaw and tilt features)", "0",
+            bench_log("rs_lift_yaw.json", "wayex-bound", 0), ["rs_lift_yaw.json"]),
+        Row("older: entropy target 0 only (before the yaw and tilt features)", "0",
+            bench_log("rs_lift_defaults.json", "wayex-bound", 0), ["rs_lift_defaults.json"]),
+        Row("older: entropy target 0 only (before the yaw and tilt features)", "1",
+            bench_log("rs_lift_te0.json", "wayex-bound", 1), ["rs_lift_te0.json"]),
+        Row("control: SAC (S), entropy target 0", "0", bench_log("rs_lift_nw_progress.json", "sac-sparse", 0),
+            ["rs_lift_nw_progress.json"]),
+        Row("control: SAC (S), entropy target 0, before the yaw and tilt features", "0",
+            bench_log("rs_lift_defaults.json", "sac-sparse", 0), ["rs_lift_defaults.json"]),
+    ]
+
+
+def blocks() -> dict[str, str]:
+    """Every table and computed note, by name, in page order."""
+    return {
+        "door-open": table(door_open()),
+        "door-open-controls": control_table(door_open_controls()),
+        "peg-insert-side": table(peg_insert_side()),
+        "peg-insert-side-diagnostics": peg_diagnostics_note(),
+        "assembly": table(assembly()),
+        "pick-and-place": table(pick_and_place()),
+        "rs-door": table(rs_door()),
+        "rs-lift": table(rs_lift()),
+    }
+
+
+def page_blocks(text: str) -> dict[str, str]:
+    """The blocks of a page: after each marker line, up to the next blank line."""
+    found = {}
+    lines = text.splitlines()
+    for i, line in enumerate(lines):
+        m = re.fullmatch(r"<!-- results_tables: (\S+) -->", line.strip())
+        if m:
+            body = []
+            for line2 in lines[i + 1:]:
+                if not line2.strip():
+                    break
+                body.append(line2)
+            found[m.group(1)] = "\n".join(body)
+    return found
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--check", metavar="PAGE", help="compare the page's tables with the computed ones; exit 1 if any differs")
+    args = parser.parse_args(argv)
+    computed = blocks()
+    if args.check:
+        page = page_blocks(Path(args.check).read_text())
+        bad = [name for name in computed if page.get(name) != computed[name]]
+        bad += [name for name in page if name not in computed]
+        for name in bad:
+            print(f"{args.check}: block {name!r} {'is missing' if name not in page else 'differs'}", file=sys.stderr)
+        if not bad:
+            print(f"{args.check}: all {len(computed)} blocks agree with the committed files")
+        return 1 if bad else 0
+    for name, body in computed.items():
+        print(MARKER.format(name))
+        print(body)
+        print()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
