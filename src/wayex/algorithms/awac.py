@@ -4,21 +4,15 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 import torch as th
 from stable_baselines3 import SAC
 from stable_baselines3.common.logger import Logger
-from stable_baselines3.common.type_aliases import ReplayBufferSamples
-from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
-from wayex.algorithms.mcac import (
-    MCReturnReplayBufferSamples,
-    mcac_target,
-    next_and_tail_values,
-    require_mc_return_buffer,
-    target_values,
-)
+from wayex.algorithms.mcac import MCReturnReplayBufferSamples, mcac_target, next_and_tail_values, require_mc_return_buffer
+from wayex.algorithms.sac_update import SACUpdate
+from wayex.algorithms.train_log import TrainLog
+from wayex.algorithms.update_loop import ActorSample
 
 _ACTION_LIMIT = 1.0 - 1e-5
 
@@ -39,7 +33,7 @@ def awac_weights(advantages: th.Tensor, awac_lambda: float, max_weight: float | 
     return weights
 
 
-class AWAC(SAC):
+class AWAC(SACUpdate, SAC):
     """AWAC: a critic learnt by TD and an actor that maximises the advantage-weighted likelihood
     ``mean(w * log pi(a | s))`` of the replay buffer's actions (:func:`awac_weights`).
 
@@ -50,7 +44,9 @@ class AWAC(SAC):
     ``min_i Q_i(s, a)`` at one action a ~ pi(s), as in rlkit.
 
     Demo transitions put in the replay buffer before ``learn()`` are learnt offline by
-    :meth:`pretrain` (the paper: 25,000 gradient steps).
+    :meth:`pretrain` (the paper: 25,000 gradient steps). The update is SAC's loop
+    (:class:`~wayex.algorithms.sac_update.SACUpdate`) with AWAC's target and actor loss; as in
+    rlkit, the actor's action a ~ pi(s) is drawn after the critic step, not before the target.
 
     :param policy: as SAC.
     :param env: as SAC.
@@ -62,6 +58,17 @@ class AWAC(SAC):
         replay buffer an :class:`~wayex.algorithms.mcac.MCReturnReplayBuffer` (set by default).
     :param kwargs: every other SAC argument.
     """
+
+    # the losses first, as every SB3 algorithm records them, so that AWAC's logs line up with the others'
+    first_logged_keys = (
+        "train/actor_loss",
+        "train/critic_loss",
+        "awac/advantage_mean",
+        "awac/weight_max",
+        "awac/clipped_fraction",
+        "mcac/mc_active_fraction",
+    )
+    last_logged_keys = ()
 
     def __init__(
         self,
@@ -108,72 +115,50 @@ class AWAC(SAC):
             self.train(gradient_steps, batch_size=self.batch_size)
             self.logger.dump(step=self.num_timesteps)
 
-    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-        self.policy.set_training_mode(True)
-        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+    def _sample_actor(self, replay_data: Any, log: TrainLog) -> ActorSample | None:
+        # no entropy coefficient to step, and the advantage's action is drawn with the actor's loss
+        return None
 
-        actor_losses, critic_losses, advantages_mean, weights_max, clipped = [], [], [], [], []
-        mc_active_fractions = []
-        for gradient_step in range(gradient_steps):
-            replay_data: ReplayBufferSamples | MCReturnReplayBufferSamples = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[assignment,union-attr]
-            discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
-            if self.use_sde:
-                self.actor.reset_noise()
+    def _critic_target(self, replay_data: Any, ent_coef: th.Tensor | None, update: int, log: TrainLog) -> th.Tensor:
+        """``r + gamma (1 - d) min_i Q'_i(s', a')``, a' ~ pi(s'), lifted to the MC return with ``use_mcac``.
 
-            with th.no_grad():
-                if self.use_mcac:
-                    assert isinstance(replay_data, MCReturnReplayBufferSamples)
-                    next_values, tail_values = next_and_tail_values(self.actor, self.critic_target, replay_data, 0.0)
-                    bellman = replay_data.rewards + (1 - replay_data.dones) * discounts * next_values
-                    target_q_values = mcac_target(
-                        bellman, replay_data.mc_returns, replay_data.tail_discounts, tail_values, replay_data.mc_valid
-                    )
-                    mc_active_fractions.append((target_q_values > bellman).float().mean().item())
-                else:
-                    next_values = target_values(self.actor, self.critic_target, replay_data.next_observations, 0.0)
-                    target_q_values = replay_data.rewards + (1 - replay_data.dones) * discounts * next_values
+        :param replay_data: the batch.
+        :param ent_coef: None: AWAC has no entropy term.
+        :param update: the index of this gradient update since training began.
+        :param log: where MCAC's share of lifted targets (``mcac/mc_active_fraction``) goes.
+        """
+        if not self.use_mcac:
+            return self._bellman_target(replay_data, self._next_values(replay_data, 0.0))
+        assert isinstance(replay_data, MCReturnReplayBufferSamples)
+        next_values, tail_values = next_and_tail_values(self.actor, self.critic_target, replay_data, 0.0)
+        bellman = self._bellman_target(replay_data, next_values)
+        target_q_values = mcac_target(
+            bellman, replay_data.mc_returns, replay_data.tail_discounts, tail_values, replay_data.mc_valid
+        )
+        log.append("mcac/mc_active_fraction", (target_q_values > bellman).float().mean())
+        return target_q_values
 
-            current_q_values = self.critic(replay_data.observations, replay_data.actions)
-            critic_loss = 0.5 * sum(F.mse_loss(current_q, target_q_values) for current_q in current_q_values)
-            assert isinstance(critic_loss, th.Tensor)
-            critic_losses.append(critic_loss.item())
-            self.critic.optimizer.zero_grad()
-            critic_loss.backward()
-            self.critic.optimizer.step()
+    def _actor_loss(self, replay_data: Any, sample: ActorSample | None, log: TrainLog) -> th.Tensor:
+        """``-mean(w * log pi(a | s))`` over the batch's own actions a, w from :func:`awac_weights`.
 
-            mean_actions, log_std, dist_kwargs = self.actor.get_action_dist_params(replay_data.observations)
-            distribution = self.actor.action_dist.proba_distribution(mean_actions, log_std, **dist_kwargs)
-            # SAC's actions are tanh-squashed: a buffer action at the bound (e.g. a clipped demo action)
-            # has no finite pre-tanh value; this clamp (as jaxrl's AWAC) caps it at atanh = 6.1
-            buffer_actions = replay_data.actions.clamp(-_ACTION_LIMIT, _ACTION_LIMIT)
-            log_prob = distribution.log_prob(buffer_actions).reshape(-1, 1)
-            with th.no_grad():
-                actions_pi = distribution.sample()
-                q_data = th.cat(self.critic(replay_data.observations, replay_data.actions), dim=1).min(dim=1, keepdim=True)[0]
-                v_pi = th.cat(self.critic(replay_data.observations, actions_pi), dim=1).min(dim=1, keepdim=True)[0]
-                advantages = q_data - v_pi
-                weights = awac_weights(advantages, self.awac_lambda, self.awac_max_weight)
-            advantages_mean.append(advantages.mean().item())
-            weights_max.append(weights.max().item())
-            if self.awac_max_weight is not None:
-                clipped.append((weights >= self.awac_max_weight).float().mean().item())
-            actor_loss = -(weights * log_prob).mean()
-            actor_losses.append(actor_loss.item())
-            self.actor.optimizer.zero_grad()
-            actor_loss.backward()
-            self.actor.optimizer.step()
-
-            if gradient_step % self.target_update_interval == 0:
-                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
-                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
-
-        self._n_updates += gradient_steps
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/actor_loss", np.mean(actor_losses))
-        self.logger.record("train/critic_loss", np.mean(critic_losses))
-        self.logger.record("awac/advantage_mean", np.mean(advantages_mean))
-        self.logger.record("awac/weight_max", np.mean(weights_max))
-        if clipped:
-            self.logger.record("awac/clipped_fraction", np.mean(clipped))
-        if mc_active_fractions:
-            self.logger.record("mcac/mc_active_fraction", np.mean(mc_active_fractions))
+        :param replay_data: the batch.
+        :param sample: None: the advantage's action a ~ pi(s) is drawn here.
+        :param log: where the advantages' mean, the largest weight and the clipped share go.
+        """
+        mean_actions, log_std, dist_kwargs = self.actor.get_action_dist_params(replay_data.observations)
+        distribution = self.actor.action_dist.proba_distribution(mean_actions, log_std, **dist_kwargs)
+        # SAC's actions are tanh-squashed: a buffer action at the bound (e.g. a clipped demo action)
+        # has no finite pre-tanh value; this clamp (as jaxrl's AWAC) caps it at atanh = 6.1
+        buffer_actions = replay_data.actions.clamp(-_ACTION_LIMIT, _ACTION_LIMIT)
+        log_prob = distribution.log_prob(buffer_actions).reshape(-1, 1)
+        with th.no_grad():
+            actions_pi = distribution.sample()
+            q_data = th.cat(self.critic(replay_data.observations, replay_data.actions), dim=1).min(dim=1, keepdim=True)[0]
+            v_pi = th.cat(self.critic(replay_data.observations, actions_pi), dim=1).min(dim=1, keepdim=True)[0]
+            advantages = q_data - v_pi
+            weights = awac_weights(advantages, self.awac_lambda, self.awac_max_weight)
+        log.append("awac/advantage_mean", advantages.mean())
+        log.append("awac/weight_max", weights.max())
+        if self.awac_max_weight is not None:
+            log.append("awac/clipped_fraction", (weights >= self.awac_max_weight).float().mean())
+        return -(weights * log_prob).mean()

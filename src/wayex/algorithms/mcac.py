@@ -21,6 +21,7 @@ from stable_baselines3.sac.policies import Actor
 
 from wayex.algorithms.buffers import transition_samples
 from wayex.algorithms.sac_loop import CriticTargetSAC
+from wayex.algorithms.sac_update import soft_value
 from wayex.algorithms.train_log import TrainLog
 
 
@@ -193,29 +194,13 @@ def mcac_target(
     return th.where(mc_valid > 0, th.maximum(bellman_target, mc_returns + tail), bellman_target)
 
 
-def target_values(
-    actor: Actor, critic_target: ContinuousCritic, observations: th.Tensor, ent_coef: th.Tensor | float
-) -> th.Tensor:
-    """SAC's V'(s) = min_i Q'_i(s, a) - ent_coef log pi(a | s), a ~ pi(s), under no_grad by the caller.
-
-    :param actor: the policy's actor.
-    :param critic_target: the target critics.
-    :param observations: a batch of states, shape (B, *obs_shape).
-    :param ent_coef: the entropy coefficient (0 for no entropy term).
-    """
-    actions, log_prob = actor.action_log_prob(observations)
-    q_values = th.cat(critic_target(observations, actions), dim=1)
-    min_q, _ = th.min(q_values, dim=1, keepdim=True)
-    return min_q - ent_coef * log_prob.reshape(-1, 1)
-
-
 def next_and_tail_values(
     actor: Actor,
     critic_target: ContinuousCritic,
     replay_data: MCReturnReplayBufferSamples,
     ent_coef: th.Tensor | float,
 ) -> tuple[th.Tensor, th.Tensor]:
-    """:func:`target_values` of the next and of the tail observations, in one forward pass.
+    """:func:`~wayex.algorithms.sac_update.soft_value` of the next and the tail observations, in one pass.
 
     :param actor: the policy's actor.
     :param critic_target: the target critics.
@@ -224,7 +209,7 @@ def next_and_tail_values(
     """
     batch = replay_data.next_observations.shape[0]
     both = th.cat([replay_data.next_observations, replay_data.tail_observations], dim=0)
-    values = target_values(actor, critic_target, both, ent_coef)
+    values = soft_value(actor, critic_target, both, ent_coef)
     return values[:batch], values[batch:]
 
 
@@ -266,9 +251,10 @@ class MCACSAC(CriticTargetSAC):
         require_mc_return_buffer(kwargs, owner="MCACSAC")
         super().__init__(policy, env, **kwargs)
 
-    def _critic_target(self, replay_data: Any, ent_coef: th.Tensor, update: int, log: TrainLog) -> th.Tensor:
+    def _critic_target(self, replay_data: Any, ent_coef: th.Tensor | None, update: int, log: TrainLog) -> th.Tensor:
+        assert ent_coef is not None
         next_values, tail_values = next_and_tail_values(self.actor, self.critic_target, replay_data, ent_coef)
-        bellman = replay_data.rewards + (1 - replay_data.dones) * self.gamma * next_values
+        bellman = self._bellman_target(replay_data, next_values)
         target_q_values = mcac_target(
             bellman, replay_data.mc_returns, replay_data.tail_discounts, tail_values, replay_data.mc_valid
         )

@@ -1,13 +1,16 @@
 """What every WayEx algorithm shares: its options, its replay buffer and its critic target.
 
-Each algorithm (SAC, TD3, DDPG, TQC) computes its own next-state value V'(s') in its ``train()``
-and hands it to :meth:`WayExMixin._wayex_critic_target`, which applies
+Each algorithm (SAC, TD3, DDPG, TQC) runs the shared update loop of
+:mod:`wayex.algorithms.update_loop` and computes its own next-state value V'(s') there
+(``_next_values``); :class:`WayExMixin` fills the loop's critic-target hook with
+:meth:`WayExMixin._wayex_critic_target` of that value, which applies
 :func:`~wayex.algorithms.targets.wayex_target` and puts what is logged in the loop's
 :class:`~wayex.algorithms.train_log.TrainLog`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import torch as th
@@ -23,7 +26,10 @@ class WayExMixin:
     """Turns an SB3 off-policy algorithm into its WayEx variant; put it first in the bases.
 
     It checks the WayEx options, installs :class:`~wayex.algorithms.buffers.WaypointReplayBuffer`
-    as the replay buffer and computes the critic target from a batch and the algorithm's V'(s').
+    as the replay buffer and computes the critic target from a batch and the algorithm's V'(s'):
+    of the shared update loop (:class:`~wayex.algorithms.update_loop.ActorCriticUpdate`, which
+    must follow it in the bases) it fills the hooks that sample the batch, form the target and log
+    ``train/q_mean``.
     The options are plain attributes, so the model saves and loads as its SB3 parent does (the
     reading comes back as a string, which :mod:`wayex.algorithms.targets` accepts).
 
@@ -41,6 +47,8 @@ class WayExMixin:
     gamma: float
     replay_buffer: ReplayBuffer | None
     _vec_normalize_env: VecNormalize | None
+    # the algorithm's V'(s'), a hook of the update loop that follows this mixin in the bases
+    _next_values: Callable[[Any, th.Tensor | None], th.Tensor]
 
     def __init__(
         self,
@@ -84,6 +92,15 @@ class WayExMixin:
                 f"{type(self).__name__} needs WaypointReplayBuffer samples, got {type(replay_data).__name__}"
             )
         return replay_data
+
+    def _sample_replay(self, batch_size: int) -> WaypointReplayBufferSamples:
+        return self._sample_waypoint_batch(batch_size)
+
+    def _critic_target(self, replay_data: Any, ent_coef: th.Tensor | None, update: int, log: TrainLog) -> th.Tensor:
+        return self._wayex_critic_target(replay_data, self._next_values(replay_data, ent_coef), update=update, log=log)
+
+    def _observe_critic(self, current_q_values: Any, log: TrainLog) -> None:
+        log.append("train/q_mean", current_q_values[0].mean())
 
     def _wayex_critic_target(
         self,

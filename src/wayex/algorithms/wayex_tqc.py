@@ -2,24 +2,27 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch as th
 from sb3_contrib import TQC
 from sb3_contrib.common.utils import quantile_huber_loss
-from stable_baselines3.common.utils import polyak_update
 
-from wayex.algorithms.sac_loop import FIRST_KEYS, LAST_KEYS, entropy_coefficient_step
-from wayex.algorithms.train_log import HostLog, record_means
+from wayex.algorithms.sac_update import SACUpdate
+from wayex.algorithms.train_log import TrainLog
 from wayex.algorithms.wayex_base import WayExMixin
 
 
-class WayExTQC(WayExMixin, TQC):
+class WayExTQC(WayExMixin, SACUpdate, TQC):
     """TQC whose quantile critics learn from the WayEx target (:func:`~wayex.algorithms.targets.wayex_target`).
 
     V'(s') is TQC's: the pooled quantiles of the target critics at a fresh action, sorted, the top
     ``top_quantiles_to_drop_per_net * n_critics`` dropped, minus the entropy term; one column per
     kept quantile, (B, N). The target is taken quantile by quantile: under ``bound`` every target
     quantile is ``max(floor, r + gamma (1 - d) z_i)``, so the floor bounds the whole return
-    distribution from below. The env must be wrapped in
+    distribution from below. The update is sb3-contrib's ``TQC.train()``, which is SAC's
+    (:class:`~wayex.algorithms.sac_update.SACUpdate`) but for the quantiles: the critics learn the
+    quantile Huber loss and the actor maximises the mean quantile. The env must be wrapped in
     :class:`~wayex.wrappers.WaypointRewardWrapper`; the model saves and loads as a TQC model
     (``WayExTQC.load("model.zip")``).
 
@@ -32,67 +35,27 @@ class WayExTQC(WayExMixin, TQC):
     :param kwargs: every other TQC argument.
     """
 
-    def _next_values(self, next_observations: th.Tensor, ent_coef: th.Tensor) -> th.Tensor:
+    def _next_values(self, replay_data: Any, ent_coef: th.Tensor | float | None) -> th.Tensor:
         """TQC's V'(s') per quantile: the kept (lowest) target quantiles minus the entropy term, (B, N).
 
-        :param next_observations: s', shape (B, obs_dim).
+        :param replay_data: the batch.
         :param ent_coef: the entropy coefficient of this update.
         """
+        assert ent_coef is not None
+        next_observations = replay_data.next_observations
         next_actions, next_log_prob = self.actor.action_log_prob(next_observations)
         next_quantiles = self.critic_target(next_observations, next_actions)  # (B, n_critics, n_quantiles)
         n_target_quantiles = self.critic.quantiles_total - self.top_quantiles_to_drop_per_net * self.critic.n_critics
         next_quantiles, _ = th.sort(next_quantiles.reshape(next_quantiles.shape[0], -1))
         return next_quantiles[:, :n_target_quantiles] - ent_coef * next_log_prob.reshape(-1, 1)
 
-    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-        self.policy.set_training_mode(True)
-        optimizers = [self.actor.optimizer, self.critic.optimizer]
-        if self.ent_coef_optimizer is not None:
-            optimizers += [self.ent_coef_optimizer]
-        self._update_learning_rate(optimizers)
+    def _observe_critic(self, current_q_values: Any, log: TrainLog) -> None:
+        # (B, n_critics, n_quantiles): the first critic is the second axis here, the first of SAC's tuple
+        log.append("train/q_mean", current_q_values[:, 0].mean())
 
-        stats = HostLog()
-        for gradient_step in range(gradient_steps):
-            replay_data = self._sample_waypoint_batch(batch_size)
-            if self.use_sde:
-                self.actor.reset_noise()
+    def _critic_loss(self, current_q_values: Any, target_q_values: th.Tensor) -> th.Tensor:
+        # the (B, N) target broadcast over the critics, (B, 1, N); not summed over the quantiles, as in TQC
+        return quantile_huber_loss(current_q_values, target_q_values.unsqueeze(1), sum_over_quantiles=False)
 
-            actions_pi, log_prob = self.actor.action_log_prob(replay_data.observations)
-            log_prob = log_prob.reshape(-1, 1)
-
-            ent_coef, ent_coef_loss = entropy_coefficient_step(self, log_prob)
-            if ent_coef_loss is not None:
-                stats.append("train/ent_coef_loss", ent_coef_loss)
-            stats.append("train/ent_coef", ent_coef)
-
-            with th.no_grad():
-                next_values = self._next_values(replay_data.next_observations, ent_coef)
-                target_quantiles = self._wayex_critic_target(
-                    replay_data, next_values, update=self._n_updates + gradient_step, log=stats
-                )
-                # broadcast over the critics: (B, 1, n_target_quantiles)
-                target_quantiles = target_quantiles.unsqueeze(1)
-
-            current_quantiles = self.critic(replay_data.observations, replay_data.actions)
-            stats.append("train/q_mean", current_quantiles[:, 0].mean())
-            critic_loss = quantile_huber_loss(current_quantiles, target_quantiles, sum_over_quantiles=False)
-            stats.append("train/critic_loss", critic_loss)
-            self.critic.optimizer.zero_grad()
-            critic_loss.backward()
-            self.critic.optimizer.step()
-
-            qf_pi = self.critic(replay_data.observations, actions_pi).mean(dim=2).mean(dim=1, keepdim=True)
-            actor_loss = (ent_coef * log_prob - qf_pi).mean()
-            stats.append("train/actor_loss", actor_loss)
-            self.actor.optimizer.zero_grad()
-            actor_loss.backward()
-            self.actor.optimizer.step()
-
-            if gradient_step % self.target_update_interval == 0:
-                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
-                # running statistics are copied, not averaged (SB3 issue #996)
-                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
-
-        self._n_updates += gradient_steps
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        record_means(self.logger, stats.means(), first=FIRST_KEYS, last=LAST_KEYS)
+    def _policy_value(self, observations: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        return self.critic(observations, actions).mean(dim=2).mean(dim=1, keepdim=True)

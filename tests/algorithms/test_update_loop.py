@@ -1,0 +1,82 @@
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import pytest
+import torch as th
+from sb3_contrib import TQC
+from stable_baselines3 import DDPG, SAC, TD3
+
+from wayex.algorithms import AWAC, MCACSAC, WayExDDPG, WayExSAC, WayExTD3, WayExTQC
+from wayex.algorithms.sac_loop import CriticTargetSAC
+from wayex.algorithms.wayex_base import WayExMixin
+from wayex.algorithms.update_loop import ActorCriticUpdate
+
+TINY: dict[str, Any] = dict(learning_starts=50, batch_size=32, buffer_size=500, seed=0, device="cpu")
+NET = dict(net_arch=[32, 32])
+
+
+@pytest.mark.parametrize(
+    "cls, parent",
+    [(CriticTargetSAC, SAC), (WayExSAC, SAC), (MCACSAC, SAC), (AWAC, SAC), (WayExTD3, TD3), (WayExDDPG, TD3), (WayExTQC, TQC)],
+    ids=lambda c: c.__name__,
+)
+def test_every_algorithm_trains_with_the_one_loop(cls, parent):
+    # the loop must come before the SB3 parent in the bases, or the parent's own train() would
+    # run and silently drop the variant's target
+    mro = cls.__mro__
+    assert issubclass(cls, parent) and mro.index(ActorCriticUpdate) < mro.index(parent)
+    assert cls.train is ActorCriticUpdate.train or cls.train.__qualname__ == "WayExTD3.train"
+
+
+class UnreachableFloor(gym.Wrapper):
+    """Waypoint values far below any return, so that the bound reading is plain Bellman."""
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        info.update(waypoint_value=-1e6, waypoint_value_prev=-1e6, waypoint_proximal=True)
+        return obs, reward, terminated, truncated, info
+
+
+# cadences that cross train() calls: TD3's delay counts over training, SAC's interval within a call
+SAC_CADENCE = dict(target_update_interval=2, train_freq=2, gradient_steps=3)
+TD3_CADENCE = dict(policy_delay=3, train_freq=3, gradient_steps=2)
+
+
+@pytest.mark.parametrize(
+    "cls, parent, cadence",
+    [
+        (CriticTargetSAC, SAC, SAC_CADENCE),
+        (WayExSAC, SAC, SAC_CADENCE),
+        (WayExTQC, TQC, SAC_CADENCE),
+        (WayExTD3, TD3, TD3_CADENCE),
+        (WayExDDPG, DDPG, dict(train_freq=3, gradient_steps=2)),
+    ],
+    ids=lambda c: c.__name__ if isinstance(c, type) else None,
+)
+def test_the_hooks_keep_each_parents_cadence_bit_for_bit(cls, parent, cadence, point_env):
+    params, logged = [], []
+    for algorithm in (parent, cls):
+        env = UnreachableFloor(type(point_env)(seed=0))
+        extra = dict(waypoint_warmup_steps=0) if issubclass(algorithm, WayExMixin) else {}
+        model = algorithm("MlpPolicy", env, **{**TINY, "policy_kwargs": dict(NET), **cadence, **extra})
+        model.learn(150)
+        params.append([p.detach().clone() for p in model.policy.parameters()])
+        logged.append([(k, v) for k, v in model.logger.name_to_value.items() if k.startswith("train/")])
+    for ours, theirs in zip(*params):
+        assert th.equal(ours, theirs)
+    # every value the parent logs, in the parent's order; WayEx's own statistics come in between
+    theirs = dict(logged[0])
+    assert "train/critic_loss" in theirs
+    assert [(k, v) for k, v in logged[1] if k in theirs] == logged[0]
+
+
+@pytest.mark.parametrize("use_mcac", [False, True])
+def test_awac_logs_its_keys_in_its_order(point_env, use_mcac):
+    model = AWAC("MlpPolicy", point_env, use_mcac=use_mcac, **{**TINY, "policy_kwargs": dict(NET)})
+    model.learn(100)
+    keys = [k for k in model.logger.name_to_value if k.startswith(("train/", "awac/", "mcac/"))]
+    expected = ["train/learning_rate", "train/n_updates", "train/actor_loss", "train/critic_loss"]
+    expected += ["awac/advantage_mean", "awac/weight_max", "awac/clipped_fraction"]
+    assert keys == expected + (["mcac/mc_active_fraction"] if use_mcac else [])
