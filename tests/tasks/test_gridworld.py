@@ -36,3 +36,24 @@ def test_run_gridworld_prints_three_grids_and_saves_a_png(tmp_path):
 def test_size_is_validated():
     with pytest.raises(ValueError, match="size"):
         make_gridworld(2)
+
+
+def test_the_value_panels_share_one_colour_scale(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from unittest import mock
+
+    import matplotlib.pyplot as plt
+
+    world = make_gridworld(5, 0)
+    bellman, wayex = bellman_values(world, 0.9), wayex_values(world, shortest_path(world), 0.9)
+    assert np.nanmin(wayex) < np.nanmin(bellman)  # the far value: one scale per panel would differ
+    with mock.patch.object(plt, "close"):  # keep the figure open to read its colour scales
+        run_gridworld(size=5, seed=0, out=tmp_path / "grid.png", gamma=0.9)
+        figure = plt.gcf()
+    reward, bellman_panel, wayex_panel = (ax.images[0].norm for ax in figure.axes[:3])
+    plt.close(figure)
+    assert (bellman_panel.vmin, bellman_panel.vmax) == (wayex_panel.vmin, wayex_panel.vmax)
+    assert bellman_panel.vmin == pytest.approx(np.nanmin(wayex)) and bellman_panel.vmax == 0.0
+    assert (reward.vmin, reward.vmax) == (-1.0, 0.0)  # the reward is not a value: its own scale

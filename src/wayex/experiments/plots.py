@@ -4,7 +4,14 @@ One panel per task, one line per method label: the mean over seeds with a shaded
 standard deviation (the paper's) or the standard error of the mean. Seeds are put on one grid of
 step counts (the union of their evaluation steps, each seed interpolated linearly between its own
 evaluations and never extrapolated past its last one), so that runs with different evaluation
-steps, or still running, can be averaged; the legend gives the number of seeds of each line.
+steps, or still running, can be averaged.
+
+Where the seeds of a line do not cover the same steps (one stopped, or is still running), the
+line is solid only where every seed has a value: beyond, the mean of the seeds left is dotted
+with a fainter band, a tick marks where the full set ends, the legend says up to where the line
+is the mean of all its seeds, and an :class:`UnequalSeedsWarning` says which seed ends where. The
+dotted part is kept rather than cut off because a long seed is still a result, but it is a mean
+over other seeds than the solid part, and may jump where a seed drops out.
 """
 
 from __future__ import annotations
@@ -14,7 +21,7 @@ from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -23,17 +30,31 @@ from wayex.experiments.summary import RunRecord, collect_runs
 from wayex.experiments.sweep import EPOCH_STEPS, PAPER_TASKS
 from wayex.io import atomic_path
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
 Band = Literal["std", "sem"]
 XAxis = Literal["steps", "epochs"]
-METRICS = ("success_demo", "success_sigma", "demo_progress")
-"""What ``wayex plot`` can draw: success at the demo's start/goal or at the current sigma, or how far
-along the demo the evaluation episodes got (``demo_progress``: their mean best waypoint over the
-demo's last index)."""
+METRICS = ("success_demo", "success_sigma", "success_full", "demo_progress")
+"""What ``wayex plot`` can draw: success at the demo's start/goal, at the current sigma, or on the
+task's full start/goal distribution (``success_full``), or how far along the demo the evaluation
+episodes got (``demo_progress``: their mean best waypoint over the demo's last index)."""
 _Y_LABELS = {
     "success_demo": "success rate (demo start/goal)",
     "success_sigma": "success rate (current sigma)",
+    "success_full": "success rate (full start/goal distribution)",
     "demo_progress": "fraction of the demo reached (evaluation)",
 }
+_MISSING_HINTS = {
+    "success_full": "runs evaluated before the column existed, or with eval_full_episodes 0, have none",
+    "demo_progress": "it needs the column eval_mean_best_waypoint and the run's demo.npz, which a sweep's "
+                     "summary.csv alone does not have",
+}
+"""Why a run may lack a metric, for the error that says so."""
+
+
+class UnequalSeedsWarning(UserWarning):
+    """The seeds of a line cover different step ranges: part of the line is a mean over fewer seeds."""
 
 
 @dataclass(frozen=True)
@@ -59,6 +80,54 @@ class Curve:
     seeds: int
     counts: np.ndarray
 
+    @property
+    def all_seeds(self) -> tuple[float, float] | None:
+        """The steps from and to which every seed has a value (None: no step has them all)."""
+        where = np.flatnonzero(self.counts == self.seeds)
+        return (float(self.steps[where[0]]), float(self.steps[where[-1]])) if where.size else None
+
+    @property
+    def unequal(self) -> bool:
+        """Whether some step of the line has fewer than all its seeds."""
+        return bool(np.any(self.counts < self.seeds))
+
+
+def metric_series(run: RunRecord, metric: str) -> tuple[np.ndarray, np.ndarray]:
+    """A run's evaluation steps and values of ``metric``, without the rows that lack it (rows
+    written before a column existed leave it empty).
+
+    :param run: the run.
+    :param metric: an ``evaluations.csv`` column or ``demo_progress``.
+    """
+    xs = np.array([row["timesteps"] for row in run.rows], dtype=float)
+    ys = np.array([row.get(metric, np.nan) for row in run.rows], dtype=float)
+    keep = np.isfinite(ys)
+    return xs[keep], ys[keep]
+
+
+def _has(run: RunRecord, metric: str) -> bool:
+    return bool(metric_series(run, metric)[0].size)
+
+
+def check_metric(runs: Sequence[RunRecord], metric: str) -> None:
+    """Raise if a run has no value of ``metric``: a figure would leave its line out, or be empty.
+
+    :param runs: the runs to draw.
+    :param metric: one of :data:`METRICS`.
+    :raises WayexError: naming the runs that lack it and the metrics they have.
+    """
+    lacking = [run for run in runs if not _has(run, metric)]
+    if not lacking:
+        return
+    names = ", ".join(run.folder.name for run in lacking[:5]) + (f" and {len(lacking) - 5} more" if len(lacking) > 5 else "")
+    others = [m for m in METRICS if m != metric and all(_has(run, m) for run in lacking)]
+    hint = f" ({_MISSING_HINTS[metric]})" if metric in _MISSING_HINTS else ""
+    fixes = ([f"use --metric {' or '.join(others)}"] if others else []) + (
+        ["plot only the runs that have it"] if len(lacking) < len(runs) else [])
+    has = "has" if len(lacking) == 1 else "have"
+    raise WayexError(f"--metric {metric}: {len(lacking)} of {len(runs)} runs {has} no {metric} values{hint}: "
+                     f"{names}" + (f"; {', or '.join(fixes)}" if fixes else ""))
+
 
 def mean_curve(runs: Sequence[RunRecord], *, metric: str = "success_demo", band: Band = "std") -> tuple[np.ndarray, ...]:
     """Mean and band over seeds on the union grid of their evaluation steps.
@@ -72,16 +141,17 @@ def mean_curve(runs: Sequence[RunRecord], *, metric: str = "success_demo", band:
     ([0.0, 10.0], [0.0, 0.5], [0.0, 0.5])
 
     :param runs: the seeds of one task and method.
-    :param metric: an ``evaluations.csv`` column.
+    :param metric: an ``evaluations.csv`` column (rows without a value of it are left out).
     :param band: ``std`` (population standard deviation over seeds, as numpy's default) or
         ``sem`` (sample standard deviation / sqrt(n)).
     :return: steps, mean, band half-width, and the number of seeds at each step.
+    :raises WayexError: if a run has no value of ``metric``.
     """
-    grid = np.unique(np.concatenate([[row["timesteps"] for row in run.rows] for run in runs]).astype(float))
+    check_metric(runs, metric)
+    series = [metric_series(run, metric) for run in runs]
+    grid = np.unique(np.concatenate([xs for xs, _ in series]))
     values = np.full((len(runs), len(grid)), np.nan)
-    for i, run in enumerate(runs):
-        xs = np.array([row["timesteps"] for row in run.rows], dtype=float)
-        ys = np.array([row[metric] for row in run.rows], dtype=float)
+    for i, (xs, ys) in enumerate(series):
         inside = (grid >= xs[0]) & (grid <= xs[-1])
         values[i, inside] = np.interp(grid[inside], xs, ys)
     counts = np.sum(~np.isnan(values), axis=0)
@@ -126,11 +196,13 @@ def curves(runs: Sequence[RunRecord], *, metric: str = "success_demo", band: Ban
     :param runs: run records (``collect_runs``).
     :param metric: one of :data:`METRICS`.
     :param band: ``std`` or ``sem``.
+    :raises WayexError: if the metric or band is unknown, or a run has no value of the metric.
     """
     if metric not in METRICS:
         raise WayexError(f"--metric must be one of {', '.join(METRICS)}, got {metric!r}")
     if band not in ("std", "sem"):
         raise WayexError(f"--band must be std or sem, got {band!r}")
+    check_metric(runs, metric)
     groups: dict[tuple[str, str], list[RunRecord]] = defaultdict(list)
     for run in runs:
         groups[(run.task, run.label)].append(run)
@@ -160,6 +232,78 @@ def step_label(steps: float, _position: object = None) -> str:
     return f"{steps:g}"
 
 
+def seed_ranges(runs: Sequence[RunRecord], metric: str) -> str:
+    """The step range each seed has values of ``metric`` in, as ``seed 0: 0-50k, seed 1: 0-12k``.
+
+    :param runs: the seeds of one line.
+    :param metric: the metric drawn.
+    """
+    parts = []
+    for run in sorted(runs, key=lambda r: r.seed):
+        xs, _ = metric_series(run, metric)
+        parts.append(f"seed {run.seed}: {step_label(xs[0])}-{step_label(xs[-1])}" if xs.size else f"seed {run.seed}: none")
+    return ", ".join(parts)
+
+
+def legend_label(curve: Curve) -> str:
+    """A line's legend entry: its method and seeds, and where seeds are unequal, up to where the
+    line is the mean of all of them.
+
+    :param curve: the line.
+    """
+    name = display_name(curve.label, curve.method)
+    if not curve.unequal:
+        return f"{name}, n={curve.seeds}"
+    full = curve.all_seeds
+    if full is None:
+        return f"{name}, n={curve.seeds} never all at once\n(dotted: fewer seeds)"
+    start = f" from {step_label(full[0])}" if full[0] > curve.steps[0] else ""
+    # on its own line: one panel is narrow
+    return f"{name}, n={curve.seeds}{start} to {step_label(full[1])} steps\n(dotted: fewer seeds)"
+
+
+def warn_unequal(curve: Curve, runs: Sequence[RunRecord], metric: str) -> None:
+    """Warn that a line's seeds cover different steps, and where each one's values are.
+
+    :param curve: the line.
+    :param runs: its seeds.
+    :param metric: the metric drawn.
+    """
+    full = curve.all_seeds
+    where = (f"is the mean of all {curve.seeds} seeds only from {step_label(full[0])} to {step_label(full[1])} steps"
+             if full is not None else f"never has all {curve.seeds} seeds at one step")
+    warnings.warn(f"{curve.task}, {display_name(curve.label, curve.method)}: seeds of unequal length "
+                  f"({seed_ranges(runs, metric)}); the line {where}, dotted elsewhere (a mean over fewer seeds)",
+                  UnequalSeedsWarning, stacklevel=3)
+
+
+def _draw(ax: Axes, curve: Curve, *, color: tuple[float, ...], scale: float) -> None:
+    """One line and its band: solid where every seed has a value, dotted and fainter where fewer do,
+    with a tick where the full set of seeds ends (or starts, past the line's first step).
+
+    :param ax: the matplotlib axes.
+    :param curve: the line.
+    :param color: its colour.
+    :param scale: steps per x unit.
+    """
+    xs = curve.steps / scale
+    low, high = np.clip(curve.mean - curve.band, 0, 1), np.clip(curve.mean + curve.band, 0, 1)
+    full = curve.counts == curve.seeds
+    ax.plot(xs, np.where(full, curve.mean, np.nan), color=color, label=legend_label(curve))
+    ax.fill_between(xs, low, high, where=full, color=color, alpha=0.2, linewidth=0)
+    if not curve.unequal:
+        return
+    # the dotted part starts at the last full point, so that the two parts join
+    fewer = ~full
+    joined = fewer.copy()
+    joined[1:] |= fewer[:-1]
+    joined[:-1] |= fewer[1:]
+    ax.plot(xs, np.where(joined, curve.mean, np.nan), color=color, linestyle=":", linewidth=1.2)
+    ax.fill_between(xs, low, high, where=joined, color=color, alpha=0.07, linewidth=0)
+    ends = [i for i in np.flatnonzero(full) if (i > 0 and fewer[i - 1]) or (i + 1 < len(full) and fewer[i + 1])]
+    ax.plot(xs[ends], curve.mean[ends], linestyle="none", marker="|", markersize=12, markeredgewidth=1.5, color=color)
+
+
 def plot_success(
     path: str | Path,
     *,
@@ -178,7 +322,8 @@ def plot_success(
     :param metric: one of :data:`METRICS`.
     :param title: the figure's title (default: the folder's name).
     :return: the written file.
-    :raises WayexError: if no run there has evaluated yet.
+    :raises WayexError: if no run there has evaluated yet, or one has no value of ``metric``.
+    :warns UnequalSeedsWarning: for each line whose seeds cover different steps.
     """
     import matplotlib
 
@@ -191,8 +336,12 @@ def plot_success(
     folder = Path(path)
     runs = collect_runs(folder)
     if not runs:
-        raise WayexError(f"{str(folder)!r} holds no run folder with evaluations (evaluations.csv)")
+        raise WayexError(f"{str(folder)!r} holds no run folder with evaluations (evaluations.csv), nor a "
+                         "sweep's summary.csv with any: give a run folder or a sweep root that has evaluated")
     lines = curves(runs, metric=metric, band=band)
+    for curve in lines:
+        if curve.unequal:
+            warn_unequal(curve, [r for r in runs if r.task == curve.task and r.label == curve.label], metric)
     tasks = task_order(sorted({c.task for c in lines}))
     labels = sorted({c.label for c in lines})
     palette = plt.get_cmap("tab10")
@@ -203,10 +352,7 @@ def plot_success(
     scale = EPOCH_STEPS if x == "epochs" else 1.0
     for ax, task in zip(axes.flat, tasks):
         for curve in (c for c in lines if c.task == task):
-            xs = curve.steps / scale
-            ax.plot(xs, curve.mean, color=colors[curve.label], label=f"{display_name(curve.label, curve.method)}, n={curve.seeds}")
-            ax.fill_between(xs, np.clip(curve.mean - curve.band, 0, 1), np.clip(curve.mean + curve.band, 0, 1),
-                            color=colors[curve.label], alpha=0.2, linewidth=0)
+            _draw(ax, curve, color=colors[curve.label], scale=scale)
         ax.set_title(task)
         ax.set_xlabel("epochs (40,000 env steps)" if x == "epochs" else "environment steps")
         if x == "steps":

@@ -10,6 +10,7 @@ is computed here, and the report says so.
 
 from __future__ import annotations
 
+import warnings
 from collections import defaultdict
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -17,8 +18,15 @@ from pathlib import Path
 import numpy as np
 
 from wayex.errors import WayexError
-from wayex.experiments.plots import display_name, plot_success, task_order
-from wayex.experiments.summary import RunRecord, collect_runs, read_cells
+from wayex.experiments.plots import (
+    UnequalSeedsWarning,
+    check_metric,
+    display_name,
+    metric_series,
+    plot_success,
+    task_order,
+)
+from wayex.experiments.summary import RunRecord, collect_runs, read_cells, sweep_name
 from wayex.io import write_text_atomic
 from wayex.training.run import steps_to_success
 
@@ -75,8 +83,24 @@ def iqm_intervals(
     return out, f"rliable's get_interval_estimates (stratified bootstrap, percentile method, {reps} replications)"
 
 
+_WHERE = {
+    "success_demo": "the demo's start/goal",
+    "success_sigma": "the start/goal noise sigma reached in training",
+    "success_full": "the task's full start/goal distribution",
+}
+"""Where each metric the report can tabulate measures success."""
+
+
 def _final(run: RunRecord, metric: str) -> float:
-    return float(run.rows[-1][metric])
+    """The run's last value of ``metric`` (rows without one, written before the column existed, are skipped)."""
+    _, ys = metric_series(run, metric)
+    return float(ys[-1]) if ys.size else float("nan")
+
+
+def _last_step(run: RunRecord, metric: str) -> float:
+    """The step count of the run's last value of ``metric``."""
+    xs, _ = metric_series(run, metric)
+    return float(xs[-1]) if xs.size else float("nan")
 
 
 def score_matrices(runs: Sequence[RunRecord], *, metric: str = "success_demo") -> tuple[dict[str, np.ndarray], list[str]]:
@@ -115,24 +139,33 @@ def write_report(sweep_dir: str | Path, *, out: str | Path | None = None, metric
 
     :param sweep_dir: a sweep root (or any folder of run folders).
     :param out: the Markdown file (default ``<sweep_dir>/report.md``); figures go beside it.
-    :param metric: ``success_demo`` (at the demo's start/goal) or ``success_sigma``.
+    :param metric: ``success_demo`` (at the demo's start/goal), ``success_sigma`` or ``success_full``
+        (on the task's full start/goal distribution).
     :param reps: bootstrap replications of the IQM interval.
     :return: the report's path.
-    :raises WayexError: if the folder holds no evaluated run.
+    :raises WayexError: if the folder holds no evaluated run, or a run has no value of ``metric``.
     """
+    if metric not in _WHERE:
+        raise WayexError(f"--metric must be one of {', '.join(_WHERE)} for a report, got {metric!r}")
     folder = Path(sweep_dir)
     runs = collect_runs(folder)
     if not runs:
-        raise WayexError(f"{str(folder)!r} holds no run folder with evaluations (evaluations.csv): nothing to report")
+        raise WayexError(f"{str(folder)!r} holds no run folder with evaluations (evaluations.csv), nor a "
+                         "sweep's summary.csv with any: nothing to report; give a sweep root that has evaluated")
+    check_metric(runs, metric)  # before any file is written
     target = Path(out) if out is not None else folder / REPORT_FILE
     cells = read_cells(folder)
-    name = cells["sweep"] if cells else folder.resolve().name
-    figures = {x: plot_success(folder, out=target.parent / f"success_{x}.png", x=x, band="std", metric=metric, title=name)
-               for x in ("steps", "epochs")}
+    name = sweep_name(folder) or folder.resolve().name
+    figures = {"steps": plot_success(folder, out=target.parent / "success_steps.png", x="steps", band="std",
+                                     metric=metric, title=name)}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UnequalSeedsWarning)  # the same seeds again: the first figure warned
+        figures["epochs"] = plot_success(folder, out=target.parent / "success_epochs.png", x="epochs", band="std",
+                                         metric=metric, title=name)
 
     lines = [f"# Sweep `{name}`", ""]
     finished = sum(r.finished for r in runs)
-    where = "the demo's start/goal" if metric == "success_demo" else "the start/goal noise sigma reached in training"
+    where = _WHERE[metric]
     lines += [f"{len(runs)} runs with evaluations ({finished} finished, {len(runs) - finished} unfinished) under "
               f"`{folder}`; success rate of the stochastic policy at {where}.", ""]
     lines += [f"![success vs env steps]({figures['steps'].name})", "",
@@ -145,6 +178,7 @@ def write_report(sweep_dir: str | Path, *, out: str | Path | None = None, metric
     groups: dict[tuple[str, str], list[RunRecord]] = defaultdict(list)
     for run in runs:
         groups[(run.task, run.label)].append(run)
+    unequal = False
     for task in task_order(sorted({t for t, _ in groups})):
         for label in sorted(label for t, label in groups if t == task):
             members = groups[(task, label)]
@@ -152,10 +186,20 @@ def write_report(sweep_dir: str | Path, *, out: str | Path | None = None, metric
             reached = [s for s in (steps_to_success(r.rows, SUCCESS_LEVEL, key=metric) for r in members) if s is not None]
             median = float(np.median(reached)) if reached else None
             unfinished = sum(not r.finished for r in members)
-            note = f" ({unfinished} unfinished)" if unfinished else ""
+            notes = [f"{unfinished} unfinished"] if unfinished else []
+            ends = sorted({_last_step(r, metric) for r in members})
+            if len(ends) > 1:
+                # their final success is at different step counts: the mean is not one point of a curve
+                notes.append(f"unequal: last at {_fmt_steps(ends[0])} to {_fmt_steps(ends[-1])} steps")
+                unequal = True
+            note = f" ({'; '.join(notes)})" if notes else ""
             lines.append(f"| {task} | {display_name(label, members[0].method)} | {len(members)}{note} | {finals.mean():.2f} ± {finals.std():.2f} | "
                          f"{_fmt_steps(median)} | {len(reached)}/{len(members)} |")
     lines.append("")
+    if unequal:
+        lines += ["Final success is each seed's last evaluation. Seeds marked unequal stopped at different step "
+                  "counts, so their mean and the IQM below mix seeds at different budgets; in the figures the "
+                  "line of such seeds is solid only where all of them have a value.", ""]
 
     lines += ["## Aggregate across tasks: IQM of the final success", ""]
     matrices, tasks = score_matrices(runs, metric=metric)

@@ -3,6 +3,9 @@
 ``<root>/summary.csv`` has one row per cell and per evaluation (a cell that never evaluated has
 one row with its status and error and empty numbers); ``<root>/cells.json`` one entry per cell
 with what the last ``wayex sweep`` did to it. Both are written atomically.
+
+The figures and the report read a sweep from its run folders where they are there, and from
+``summary.csv`` for the cells whose folders are not (a sweep's results kept without its runs).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from wayex.errors import WayexError
 from wayex.experiments.sweep import EPOCH_STEPS, Cell, SweepSpec
 from wayex.io import write_json_atomic, write_text_atomic
 from wayex.training.callbacks import EVAL_COLUMNS
@@ -51,7 +55,8 @@ class RunRecord:
 
 
 def _run_folders(path: Path) -> list[Path]:
-    if (path / "config.yaml").is_file():
+    """Run folders at or below ``path``: those with a ``config.yaml`` or an ``evaluations.csv``."""
+    if (path / "config.yaml").is_file() or (path / "evaluations.csv").is_file():
         return [path]
     found: list[Path] = []
     if not path.is_dir():
@@ -62,10 +67,27 @@ def _run_folders(path: Path) -> list[Path]:
     return found
 
 
+def _sweep_roots(path: Path) -> list[Path]:
+    """Folders at or below ``path`` with a ``summary.csv``, not inside a run folder."""
+    if not path.is_dir() or (path / "config.yaml").is_file() or (path / "evaluations.csv").is_file():
+        return []
+    found = [path] if (path / SUMMARY_FILE).is_file() else []
+    for child in sorted(path.iterdir()):
+        if child.is_dir() and not child.name.startswith(".") and child.name not in _SKIP_DIRS:
+            found.extend(_sweep_roots(child))
+    return found
+
+
 def collect_runs(path: str | Path) -> list[RunRecord]:
-    """Every run folder at or below ``path`` that has evaluated at least once.
+    """Every run at or below ``path`` that has evaluated at least once.
+
+    A run is a run folder (its ``config.yaml`` and ``evaluations.csv``; a folder with only
+    ``evaluations.csv`` and a ``summary.json`` is read by its run name), or a cell of a sweep's
+    ``summary.csv`` whose run folder is not in the sweep root.
 
     :param path: a run folder, a sweep root, or any folder holding either.
+    :raises WayexError: if a folder has ``evaluations.csv`` but nothing that says whose run it is,
+        or a ``summary.csv`` that is not a sweep's.
     """
     from wayex.training.plots import read_evaluations
     from wayex.training.run import is_finished, read_config
@@ -74,15 +96,118 @@ def collect_runs(path: str | Path) -> list[RunRecord]:
     for folder in _run_folders(Path(path)):
         if not (folder / "evaluations.csv").is_file():
             continue
-        config = read_config(folder)
         rows = read_evaluations(folder / "evaluations.csv")
         if not rows:
             continue
-        label = str(config.extra.get("label") or config.run_name.split("__")[1])
-        _add_demo_progress(rows, folder)
-        records.append(RunRecord(folder=folder, task=config.task, method=config.method, label=label, seed=config.seed,
-                                 rows=rows, finished=is_finished(folder, config), steps=config.steps))
+        if (folder / "config.yaml").is_file():
+            config = read_config(folder)
+            label = str(config.extra.get("label") or config.run_name.split("__")[1])
+            record = RunRecord(folder=folder, task=config.task, method=config.method, label=label, seed=config.seed,
+                               rows=rows, finished=is_finished(folder, config), steps=config.steps)
+        else:
+            record = _record_from_run_name(folder, rows)
+        _add_demo_progress(record.rows, folder)
+        records.append(record)
+    for root in _sweep_roots(Path(path)):
+        records.extend(summary_runs(root))
     return records
+
+
+def _method_of_tag(tag: str) -> str | None:
+    """The method of a run name's method tag (``wayex-bound-td3``: wayex, ``awac-d100``: awac)."""
+    from wayex.methods import METHODS
+
+    if tag.startswith("wayex-"):
+        return "wayex"
+    # longest first: awac-mcac-d100 is awac-mcac's, not awac's
+    for name in sorted(METHODS, key=len, reverse=True):
+        if tag == name or tag.startswith(name + "-"):
+            return name
+    return None
+
+
+def _record_from_run_name(folder: Path, rows: list[dict[str, float]]) -> RunRecord:
+    """A run folder kept without its ``config.yaml``: task, method and seed from the run name in its
+    ``summary.json`` (``<task>__<method tag>__s<seed>``)."""
+    summary_path = folder / "summary.json"
+    summary: dict[str, Any] = {}
+    if summary_path.is_file():
+        try:
+            summary = json.loads(summary_path.read_text())
+        except ValueError:
+            summary = {}
+    name = str(summary.get("run_name") or "")
+    parts = name.split("__")
+    method = _method_of_tag(parts[1]) if len(parts) == 3 else None
+    if method is None or not parts[2].startswith("s") or not parts[2][1:].isdigit():
+        raise WayexError(
+            f"{str(folder)!r} has evaluations.csv but no config.yaml, and no summary.json with a run name "
+            f"<task>__<method tag>__s<seed> (found {name or 'none'!r}): its task, method and seed are unknown; "
+            "put its config.yaml back, or move the folder out of the one you plot"
+        )
+    finished = summary.get("interrupted") is False
+    steps = int(summary.get("timesteps") or rows[-1]["timesteps"])
+    return RunRecord(folder=folder, task=parts[0], method=method, label=parts[1], seed=int(parts[2][1:]), rows=rows,
+                     finished=finished, steps=steps)
+
+
+_SUMMARY_TEXT = ("sweep", "cell", "task", "method", "label", "seed", "status", "error")
+_FINISHED = ("trained", "resumed", "skipped")
+"""The cell statuses of a run that trained its whole budget."""
+
+
+def summary_runs(root: str | Path) -> list[RunRecord]:
+    """The cells of a sweep's ``summary.csv`` that have evaluated and whose run folders are not in
+    ``root`` (a folder there, even one without evaluations, is newer than the table).
+
+    :param root: the sweep root.
+    :raises WayexError: if ``summary.csv`` lacks the columns a sweep writes.
+    """
+    path = Path(root) / SUMMARY_FILE
+    with open(path, newline="") as handle:
+        reader = csv.DictReader(handle)
+        missing = [c for c in (*_SUMMARY_TEXT, "timesteps") if c not in (reader.fieldnames or [])]
+        if missing:
+            raise WayexError(f"{str(path)!r} is not a sweep's summary.csv: it lacks the column(s) {', '.join(missing)}; "
+                             "plot the sweep root that `wayex sweep` wrote it to, or move the file away")
+        table = list(reader)
+    cells = read_cells(root)
+    budget = int(cells["steps"]) if cells and cells.get("steps") is not None else None
+    by_cell: dict[str, list[dict[str, str]]] = {}
+    for entry in table:
+        by_cell.setdefault(entry["cell"], []).append(entry)
+    records = []
+    for cell, entries in by_cell.items():
+        if (Path(root) / cell).exists():
+            continue
+        rows = [{k: float(v) if v not in ("", None) else math.nan for k, v in entry.items() if k not in _SUMMARY_TEXT}
+                for entry in entries if entry["timesteps"] not in ("", None)]
+        if not rows:
+            continue  # a cell that failed before its first evaluation
+        first = entries[0]
+        _add_demo_progress(rows, Path(root) / cell)
+        records.append(RunRecord(folder=Path(root) / cell, task=first["task"], method=first["method"],
+                                 label=first["label"], seed=int(first["seed"]), rows=rows,
+                                 finished=entries[-1]["status"] in _FINISHED,
+                                 steps=budget if budget is not None else int(rows[-1]["timesteps"])))
+    return records
+
+
+def sweep_name(root: str | Path) -> str | None:
+    """A sweep root's name, from ``cells.json`` or else ``summary.csv`` (None where neither is there).
+
+    :param root: the sweep root.
+    """
+    cells = read_cells(root)
+    if cells:
+        return str(cells["sweep"])
+    path = Path(root) / SUMMARY_FILE
+    if path.is_file():
+        with open(path, newline="") as handle:
+            first = next(csv.DictReader(handle), None)
+        if first and first.get("sweep"):
+            return str(first["sweep"])
+    return None
 
 
 def _add_demo_progress(rows: list[dict[str, float]], folder: Path) -> None:

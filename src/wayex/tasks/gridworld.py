@@ -156,27 +156,54 @@ def run_gridworld(*, size: int = 7, seed: int = 0, out: str | Path | None = "gri
     return text
 
 
+def value_scale(bellman: np.ndarray, wayex: np.ndarray) -> tuple[float, float]:
+    """The colour range of the value panels, one for both so that a colour is one value in each.
+
+    WayEx's off-path cells get the far value, below every Bellman value: a scale per panel would
+    paint a Bellman value and a lower WayEx value the same colour.
+
+    :param bellman: the Bellman values (NaN: walls).
+    :param wayex: the WayEx values (NaN: walls).
+    :return: (lowest, highest) value over both.
+    """
+    return float(min(np.nanmin(bellman), np.nanmin(wayex))), float(max(np.nanmax(bellman), np.nanmax(wayex)))
+
+
 def _plot(world: GridWorld, path: list[tuple[int, int]], grids: tuple[np.ndarray, ...], out: Path) -> None:
+    """The three panels as a PNG: the reward on its own scale, the two value grids on one.
+
+    :param world: the grid.
+    :param path: the demonstration.
+    :param grids: reward, Bellman values, WayEx values.
+    :param out: the PNG to write (atomically).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.colors import Normalize
 
     from wayex.io import atomic_path
 
     titles = ("(a) sparse reward", "(b) Bellman values", "(c) WayEx, one demonstration")
     fig, axes = plt.subplots(1, 3, figsize=(12, 4.2))
-    low = float(np.nanmin(grids[1]))
-    for ax, grid, title in zip(axes, grids, titles):
-        image = ax.imshow(grid, cmap="viridis", vmin=min(low, float(np.nanmin(grid))), vmax=0.0)
+    values = Normalize(*value_scale(grids[1], grids[2]))
+    norms = (Normalize(-1.0, 0.0), values, values)
+    images = []
+    for ax, grid, title, norm in zip(axes, grids, titles, norms, strict=True):
+        image = ax.imshow(grid, cmap="viridis", norm=norm)
+        images.append(image)
+        middle = (norm.vmin + norm.vmax) / 2
         for (r, c), v in np.ndenumerate(grid):
             ax.text(c, r, "#" if np.isnan(v) else f"{v:.1f}", ha="center", va="center", fontsize=7,
-                    color="white" if not np.isnan(v) and v < low / 2 else "black")
+                    color="white" if not np.isnan(v) and v < middle else "black")
         ax.plot([p[1] for p in path], [p[0] for p in path], color="red", linewidth=1.0, alpha=0.6)
         ax.set_title(title)
         ax.set_xticks([])
         ax.set_yticks([])
-        fig.colorbar(image, ax=ax, fraction=0.046)
+    # a colour bar beside each panel keeps the three the same size; (b)'s and (c)'s are the same bar
+    for ax, image, label in zip(axes, images, ("reward", "value (scale of b and c)", "value (scale of b and c)")):
+        fig.colorbar(image, ax=ax, fraction=0.046, label=label)
     fig.tight_layout()
     with atomic_path(out, suffix=".png") as tmp:
         fig.savefig(tmp, format="png", dpi=110)
