@@ -96,7 +96,7 @@ class WaypointRewardConfig:
     over the cube with its fingers closed is nearest the demo's last waypoints (the cube in the
     closed fingers), at a near value of -4 to -9, where following the demo down with open
     fingers scores -28 to -11; the policy hovered there for the rest of training
-    (docs/results.md). The window makes the near value a reward for the next few waypoints only,
+    (docs/design.md, "The far value is a plateau"). The window makes the near value a reward for the next few waypoints only,
     as ``growth_window`` does for threshold growth. The gate depends on the episode so far: see
     :meth:`~wayex.reward.WaypointRewarder.score` for scoring outside an episode."""
 
@@ -108,7 +108,7 @@ class WaypointRewardConfig:
     outside it. Motivation: with ``far``, on the 90-state Meta-World demos one narrowly missed box
     sends every waypoint past the window to the far value, and the policy that has stepped over
     the window's end gets no direction back (peg-insert-side: best waypoint 40 with a window of 5,
-    58 without, docs/results.md). ``frontier`` keeps the window's cap on what a shortcut can pay,
+    58 without, docs/design.md, "The far value is a plateau"). ``frontier`` keeps the window's cap on what a shortcut can pay,
     without the cliff: the value points at the next boxes to reach. Measured on both tasks: no
     better than ``far`` (docs/design.md)."""
 
@@ -118,7 +118,7 @@ class WaypointRewardConfig:
     from waypoint t in box half-widths, so that inside the box the value still points at the
     demo's own state. Motivation: on door-open the agent reaches the contact waypoints at
     box-accepted poses from which the door cannot be opened (4 cm past the handle, or on its
-    side) and the flat value does not tell them apart (docs/results.md). Keep it below the step
+    side) and the flat value does not tell them apart (docs/design.md, "The far value is a plateau"). Keep it below the step
     between neighbouring waypoint values (about gamma^(T-t)) so that the order of waypoints wins."""
 
     inside_progress: float = 0.0
@@ -127,7 +127,7 @@ class WaypointRewardConfig:
     [0, 1] is how far its projection onto the demo's step from waypoint t to t + 1 has come, so
     that inside a box the value points at the next waypoint. Motivation: on pick-and-place the
     agent grasped the block and held it, inside the grasp waypoint's box, for the rest of the
-    episode; nothing in the flat value said which way the carry went (docs/results.md). In
+    episode; nothing in the flat value said which way the carry went (docs/design.md, "The far value is a plateau"). In
     [0, 1], so that no state of waypoint t's box scores above r(t + 1) and the order of the
     waypoints stays."""
 

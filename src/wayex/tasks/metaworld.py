@@ -192,11 +192,11 @@ def peg_insert_side_spec() -> TaskSpec:
         # (waypoint 35-37, where the demo closes). 1.0: the smallest weight past that step.
         feature_scale=(1.0, 1.0, 1.0, 1.0, 2.0, 2.0, 1.0),
         placement_names=("peg_x", "peg_y", "peg_z", "box_x", "box_y", "box_z"),
-        # measured (docs/results.md, sixth to twelfth sessions): the library's settings never
+        # measured (docs/design.md, "A task's own train settings"): the library's settings never
         # succeeded (seeds 0-2, 100-150k steps; fourteen variations to 130k): the policy grasps and
         # does not lift. Half the episodes from later demo states carry it past the lift; with
         # rs-lift's window and progress term (the window scaled to the demo's length), the target
-        # 0 and the curriculum moving back at a 0.1 success rate, seed 2 succeeded from 395k and
+        # 0 and the curriculum moving back at a 0.1 success rate, seed 2 succeeded from 385k and
         # averaged 0.24 at the demo's start/goal over 545-820k (0.37 over 795-820k), its best
         # policy 26 of 50. A long budget, so the fast update (the same losses, less wall time).
         train_defaults={"target_entropy": 0.0, "near_window": 13, "inside_progress": 1.0, "demo_starts": 0.5,
@@ -279,7 +279,7 @@ def assembly_spec() -> TaskSpec:
         # 2.0 leaves that dead end mostly unrewarded for the same cost to the expert as 0.5.
         feature_scale=(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 2.0),
         placement_names=("wrench_x", "wrench_y", "wrench_z", "peg_x", "peg_y", "peg_z"),
-        # measured (docs/results.md, ninth session): no run without demo starts ever succeeded
+        # measured (docs/design.md, "Episodes from later demo states"): no run without demo starts ever succeeded
         # (100-150k steps, fourteen variations); with half the episodes from later demo states,
         # seed 0 reached 1.0 at 135k and seed 1 0.7 at 70k at the demo's start/goal
         train_defaults={"demo_starts": 0.5, "steps": 150_000},

@@ -220,7 +220,7 @@ def rs_lift_spec() -> TaskSpec:
         # across the cube. Weight 0.1 on those: a 0.02 box is 0.2 rad (11 degrees) of yaw.
         feature_scale=(1.0, 1.0, 1.0, 1.0, 1.0, 0.1, 0.1, 0.1),
         placement_names=("cube_x", "cube_y", "cube_yaw"),
-        # measured on seed 0 (docs/results.md): the library's settings, at SB3's entropy target or
+        # measured on seed 0 (docs/design.md, "The robosuite tasks"): the library's settings, at SB3's entropy target or
         # at 0, never held a success in 40k steps; a hand closed above the cube is nearest the
         # demo's last waypoints and hovered there. The window keeps the near value to the next
         # waypoints, and the progress term points the fingers shut inside the pre-grasp boxes;

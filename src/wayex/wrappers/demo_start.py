@@ -3,7 +3,7 @@
 Why: on peg-insert-side the agent learns the approach and the grasp, then never makes the lift
 and carry that the demo makes next, because it never sees those transitions: injected by hand
 into about 1 % of the training steps, they took the evaluated policy from waypoint 58 to 68-71 of
-80 (docs/results.md, eighth session). Starting episodes from the demo's own later states gives
+80 (docs/design.md, "Episodes from later demo states"). Starting episodes from the demo's own later states gives
 the agent those states to explore from, with the waypoint reward and the sparse reward of the
 real task (Salimans and Chen 2018). It needs the simulator states that ``wayex demo record``
 keeps on Meta-World tasks; a demo of task parameters alone cannot give them.
