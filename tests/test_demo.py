@@ -186,3 +186,114 @@ def test_from_states_of_an_unregistered_task_takes_names_as_given():
 def test_from_states_rejects_bad_input(states, kwargs, message):
     with pytest.raises(DemoError, match=message):
         Demonstration.from_states(states, task="door-open", **kwargs)
+
+
+def test_load_refuses_feature_columns_under_other_names(tmp_path):
+    path = tmp_path / "d.npz"
+    save_demos(path, [demo()])
+    with pytest.raises(DemoError, match="feature column 1 is named 'b' where task 'toy' has 'x' \\(its features, in order: a, x, c\\)"):
+        load_demos(path, feature_names=("a", "x", "c"))
+    with pytest.raises(DemoError, match="feature column 0 is named 'a' where task 'toy' has 'c'"):
+        demo().check_task("toy", ("c", "b", "a"))  # the same names in another order are other columns
+
+
+def test_training_refuses_a_demo_with_renamed_columns_before_the_run_folder_exists(tmp_path):
+    from wayex.training import TrainConfig, train
+
+    spec_names = Demonstration.from_states(np.zeros((2, 7)), task="door-open").feature_names
+    renamed = tuple(f"my_{name}" for name in spec_names)
+    path = tmp_path / "renamed.npz"
+    states = np.linspace(0.0, 0.1, 35).reshape(5, 7)
+    save_demos(path, [Demonstration(states=states, feature_names=renamed, task_id="door-open", placement=np.array([0.0, 0.9, 0.15]))])
+    out = tmp_path / "run"
+    # a budget of seconds: before the check, such a demo trained (and the run then could not be evaluated)
+    config = TrainConfig(demo=str(path), out=str(out), steps=200, learning_starts=100, eval_freq=200, eval_episodes=1,
+                         eval_full_episodes=1, batch_size=32, net_arch=(32, 32), buffer_size=1000, progress=False)
+    with pytest.raises(DemoError, match="feature column 0 is named 'my_hand_minus_handle_x' where task 'door-open' has 'hand_minus_handle_x'"):
+        train(config)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        ({"states": np.array([["0.0", "1", "2"]] * 4)}, "states must hold numbers, but the file stores them as <U3"),
+        ({"lengths": np.array([4.0])}, "lengths must hold whole numbers \\(states per demonstration\\), but the file stores them as float64"),
+        ({"seeds": np.array([0.5])}, "seeds must hold whole numbers"),
+        ({"successes": np.array(["yes"])}, "successes must hold true/false flags"),
+        ({"successes": np.array([2])}, "successes must be true/false flags \\(0 or 1\\), got \\[2\\]"),
+        ({"placements": np.array(["a", "b"])}, "placements must hold numbers"),
+        ({"placements": np.zeros(2)}, "per-demonstration arrays do not all have 1 rows"),
+        ({"states": np.array([[0.0, 1.0, 2.0], [0, 0, 1e200], [0, 0, 0], [0, 0, 0]])}, "states hold 1e\\+200 \\(first at row 1\\), beyond the \\+-1e\\+06"),
+        ({"states": np.full((4, 3), -2e6)}, "states hold -2e\\+06 \\(first at row 0\\)"),
+        ({"placements": np.array([[0.0, 1e300]])}, "placements hold 1e\\+300"),
+        ({"placements": np.array([[0.0, np.inf]])}, "placements contain NaN or inf"),
+        ({"actions": np.full((3, 2), 1e7)}, "actions hold 1e\\+07"),
+        ({"observations": np.array([[np.nan]] * 4)}, "observations contain NaN or inf"),
+        ({"simulator_states": np.full((4, 5), 1e9)}, "simulator_states hold 1e\\+09"),
+        ({"meta": np.array("[1, 2]")}, "unreadable metadata \\(a JSON list, not an object\\)"),
+        ({"meta": np.array('{"task_id": "toy", "feature_names": [1, 2, 3]}')}, "feature_names must be a list of strings"),
+        ({"meta": np.array('{"task_id": "toy", "feature_names": ["a", "b"]}')}, "3 feature columns but 2 feature names"),
+    ],
+    ids=["string-states", "float-lengths", "float-seeds", "string-successes", "int-successes", "string-placements",
+         "placements-1d", "huge-state", "huge-negative", "huge-placement", "inf-placement", "huge-action", "nan-observation",
+         "huge-simulator-state", "meta-list", "meta-names", "meta-count"],
+)
+def test_load_refuses_malformed_arrays_naming_them(tmp_path, overrides, message):
+    path = tmp_path / "bad.npz"
+    _write_raw(path, **overrides)
+    with pytest.raises(DemoError, match=message):
+        load_demos(path)
+
+
+def test_demonstrations_refuse_absurd_magnitudes():
+    with pytest.raises(DemoError, match="states hold 1e\\+200 \\(first at row 2\\)"):
+        demo(np.array([[0.0, 0, 0], [0, 0, 0], [0, 1e200, 0]]))
+    with pytest.raises(DemoError, match="placement hold 5e\\+06"):
+        Demonstration.from_states(np.zeros((3, 7)), task="door-open", placement=[0.0, 5e6, 0.0])
+    with pytest.raises(DemoError, match="states must be a numeric array"):
+        Demonstration(states=[["a", "b"], ["c", "d"]], feature_names=("x", "y"), task_id="toy")
+    assert demo(np.full((4, 3), 1e6)).states.max() == 1e6  # the limit itself is a value
+
+
+def _write_npy(path):
+    with open(path, "wb") as handle:  # np.save given a name would add .npy to it
+        np.save(handle, np.zeros(3))
+
+
+def _write_object_npz(path):
+    with open(path, "wb") as handle:
+        np.savez(handle, states=np.array([{"a": 1}], dtype=object))
+
+
+@pytest.mark.parametrize(
+    "write, message",
+    [
+        (lambda p: p.write_text("hello"), "is not a wayex demonstration file \\(.npz\\) \\(it is not a NumPy .npz archive\\): make one with `wayex demo record TASK --out FILE`"),
+        (_write_npy, "it holds a single NumPy array, as a .npy file does"),
+        (_write_object_npz, "its array 'states' holds Python objects"),
+    ],
+    ids=["text", "npy", "objects"],
+)
+def test_a_file_that_is_no_demo_says_how_to_make_one(tmp_path, write, message):
+    path = tmp_path / "file.npz"
+    write(path)
+    with pytest.raises(DemoError, match=message) as error:
+        load_demos(path)
+    assert "allow_pickle" not in str(error.value) and "Demonstration.from_states" in str(error.value)
+
+
+def test_a_truncated_demo_file_is_called_damaged(tmp_path):
+    path = tmp_path / "d.npz"
+    save_demos(path, [demo()])
+    path.write_bytes(path.read_bytes()[:200])
+    with pytest.raises(DemoError, match="is damaged \\(an .npz archive cut short or overwritten\\); record it again"):
+        load_demos(path)
+
+
+def test_save_refuses_a_folder_as_the_file(tmp_path):
+    with pytest.raises(DemoError, match="is a folder, not a file: give the demonstration file's own path \\(--out\\), such as"):
+        save_demos(tmp_path, [demo()])
+    (tmp_path / "file").write_text("")
+    with pytest.raises(DemoError, match="is a file, not a folder"):
+        save_demos(tmp_path / "file" / "d.npz", [demo()])

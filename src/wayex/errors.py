@@ -28,3 +28,8 @@ class RunFolderError(WayexError, FileExistsError):
 
 class ConfigError(WayexError, ValueError):
     """An option, or a combination of options, that a run cannot use (an unknown method, ...)."""
+
+
+class RunFileError(RunFolderError):
+    """A file of a run folder that cannot be used: truncated, damaged, or edited into something
+    the run was not trained with. Its message names the file and what to do about it."""

@@ -2,13 +2,203 @@
 
 from __future__ import annotations
 
+import json
+import math
+import pickle
+import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from wayex.demo import load_demos
+from wayex.errors import ConfigError, RunFileError, WayexError
 from wayex.io import write_json_atomic
 from wayex.tasks import get_task
+from wayex.training.config import TrainConfig
+from wayex.training.config_file import read_config
 from wayex.training.evaluation import evaluate
-from wayex.training.run import BEST_FILE, CURRICULUM_FILE, load_run, run_rewarder
+from wayex.training.run import (
+    BEST_FILE, BEST_MODEL_FILE, BEST_REWARDER_FILE, CONFIG_FILE, CURRICULUM_FILE, DEMO_FILE, MODEL_FILE, REWARDER_FILE,
+    load_run, run_rewarder,
+)
+
+_AGAIN = "train the run again (`wayex train`), or copy the run folder again from where it came from"
+_LOAD_ERRORS: tuple[type[BaseException], ...] = (
+    AssertionError, AttributeError, KeyError, IndexError, RuntimeError, TypeError, ValueError, EOFError, OSError,
+    zipfile.BadZipFile, zlib.error, pickle.UnpicklingError,
+)
+"""What SB3, torch and numpy raise on a file they cannot load (SB3 asserts on a model.zip without
+its data, torch raises RuntimeError on a network of another shape)."""
+
+
+def _one_line(error: BaseException) -> str:
+    """An exception as one line of a message: its type, and its text with newlines folded."""
+    text = " ".join(str(error).split())
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
+
+
+def _policy_module(model_class: type, goal_conditioned: bool) -> str | None:
+    """The module of the SB3 policy class a model class builds (None: unknown)."""
+    aliases = getattr(model_class, "policy_aliases", {})
+    policy = aliases.get("MultiInputPolicy" if goal_conditioned else "MlpPolicy")
+    return None if policy is None else str(policy.__module__)
+
+
+def _algos_of(module: str, method_name: str) -> list[str]:
+    """The ``--algo`` values whose models have a policy of ``module`` under a method."""
+    from wayex.methods import ALGORITHMS, get_method, model_class
+
+    method = get_method(method_name)
+    found = []
+    for algo in ALGORITHMS:
+        try:
+            if _policy_module(model_class(method, algo), method.goal_conditioned) == module:
+                found.append(algo)
+        except ConfigError:  # an algorithm the method is not defined on
+            continue
+    return found
+
+
+def check_model_file(path: Path, config: TrainConfig) -> None:
+    """Refuse a model file that is damaged, or that holds another algorithm than ``config`` says.
+
+    SB3 answers a truncated model.zip with a bare ``AssertionError`` or ``BadZipFile``, and a
+    model of another algorithm with an ``AttributeError`` from deep inside torch: this says which
+    file is at fault instead.
+
+    :param path: the run's ``model.zip`` or ``best_model.zip``.
+    :param config: the run's config (its ``method`` and ``algo`` pick the class that loads it).
+    :raises RunFileError: naming the file and what to do.
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+            broken = archive.testzip()  # reads every member: a cut or overwritten one fails its CRC
+            data = json.loads(archive.read("data")) if "data" in names and broken is None else None
+    except (zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError) as error:
+        raise RunFileError(f"{str(path)!r} is damaged or truncated, or no SB3 model ({_one_line(error)}); {_AGAIN}") from None
+    if broken is not None or not {"data", "policy.pth"} <= names or not isinstance(data, dict):
+        what = f"its part {broken!r} fails its checksum" if broken is not None else "it lacks the data and policy.pth of an SB3 model"
+        raise RunFileError(f"{str(path)!r} is damaged or truncated, or no SB3 model ({what}); {_AGAIN}")
+    from wayex.methods import get_method, training_class
+
+    method = get_method(config.method)
+    saved = data.get("policy_class")
+    saved_module = saved.get("__module__") if isinstance(saved, dict) else None
+    expected = _policy_module(training_class(method, config), method.goal_conditioned)
+    if isinstance(saved_module, str) and expected is not None and saved_module != expected:
+        trained = _algos_of(saved_module, config.method)
+        what = f"--algo {' or '.join(trained)}" if trained else f"a {saved_module} policy"
+        raise RunFileError(
+            f"{str(path)!r} holds a model of {what}, but {CONFIG_FILE} says method {config.method!r} with algo "
+            f"{config.algo!r}: {CONFIG_FILE} was changed after training; put back the algo (and method) it was trained with"
+        )
+
+
+def _shapes(space: Any) -> Any:
+    """An observation space's shape, per key for a dict space (what a policy's input layer depends on)."""
+    spaces = getattr(space, "spaces", None)
+    if isinstance(spaces, dict):
+        return {key: _shapes(value) for key, value in spaces.items()}
+    return getattr(space, "shape", None)
+
+
+def check_observations(model: Any, model_file: Path, config: TrainConfig, rewarder: Any, env: Any) -> None:
+    """Refuse a model whose observations are not the ones the run's config gives it.
+
+    A config.yaml edited in a setting of the observation view (``observe_waypoints``) loads, and
+    then fails at the first step with SB3's message about an observation shape, which names no file.
+
+    :param model: what :func:`~wayex.training.run.load_run` returned (an SB3 model, or a policy around one).
+    :param model_file: the file it came from, for the message.
+    :param config: the run's config.
+    :param rewarder: the run's waypoint rewarder.
+    :param env: a task env of the run's task.
+    :raises RunFileError: naming the file and the setting.
+    """
+    from wayex.methods import get_method, wrap_env
+
+    inner = getattr(model, "model", model)
+    trained = _shapes(getattr(inner, "observation_space", None))
+    method = get_method(config.method)
+    view = wrap_env(method, env, get_task(config.task).spec, rewarder, observe_waypoints=bool(config.observe_waypoints))
+    given = _shapes(view.observation_space)
+    if trained is not None and trained != given:
+        raise RunFileError(
+            f"{str(model_file)!r} takes observations of shape {trained}, and {config.task!r} with the settings of "
+            f"{CONFIG_FILE} (method {config.method!r}, observe_waypoints {str(config.observe_waypoints).lower()}) "
+            f"gives {given}: {CONFIG_FILE} was changed after training, or the task since; put back its settings, or {_AGAIN}"
+        )
+
+
+def check_rewarder_state(folder: Path, config: TrainConfig, *, best: bool) -> None:
+    """Refuse a rewarder state that does not fit the run's demonstration, naming the state file.
+
+    :func:`~wayex.training.run.load_run` restores it (for a policy that observes its waypoint
+    scores) before it says which file a failure came from. A demo.npz that does not fit the task is
+    left to :func:`~wayex.training.run.load_run`, whose message says what changed.
+
+    :param folder: the run folder.
+    :param config: its config.
+    :param best: check the best policy's thresholds (``best_rewarder_state.npz``).
+    :raises RunFileError: naming the state file.
+    """
+    state_file = folder / (BEST_REWARDER_FILE if best else REWARDER_FILE)
+    if not state_file.is_file() or not (folder / DEMO_FILE).is_file():
+        return
+    check_state_file(state_file)
+    try:
+        demo = load_demos(folder / DEMO_FILE, task_id=config.task, feature_names=get_task(config.task).spec.feature_names)[0]
+    except WayexError:
+        return
+    try:
+        run_rewarder(folder, config, demo, best=best)
+    except WayexError:
+        raise
+    except _LOAD_ERRORS as error:
+        raise RunFileError(
+            f"{str(state_file)!r} does not fit the run's {DEMO_FILE} and {CONFIG_FILE} ({_one_line(error)}); {_AGAIN}"
+        ) from None
+
+
+def check_state_file(path: Path) -> None:
+    """Refuse a rewarder state (.npz) that numpy cannot read whole.
+
+    :param path: the run's ``rewarder_state.npz`` or ``best_rewarder_state.npz``.
+    :raises RunFileError: naming the file and what to do.
+    """
+    try:
+        with open(path, "rb") as handle:  # ours, so that it is closed even where np.load fails
+            loaded = np.load(handle, allow_pickle=False)
+            if not isinstance(loaded, np.lib.npyio.NpzFile):
+                raise ValueError("a single array, not an .npz archive of the rewarder's arrays")
+            with loaded as state:
+                for key in state.files:
+                    state[key]
+    except (zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError) as error:
+        raise RunFileError(
+            f"{str(path)!r} is damaged or truncated ({_one_line(error)}): it holds the waypoint thresholds the "
+            f"policy acted with; {_AGAIN}"
+        ) from None
+
+
+def read_sigma(path: Path, *, fix: str) -> float:
+    """The ``sigma`` a JSON file of a run folder records (``curriculum_state.json``, ``best.json``).
+
+    :param path: the file.
+    :param fix: what to do if it is damaged, for the message.
+    :raises RunFileError: if it is not JSON, or holds no finite sigma >= 0.
+    """
+    try:
+        record = json.loads(path.read_text())
+    except (ValueError, OSError) as error:
+        raise RunFileError(f"{str(path)!r} is damaged: it is not JSON ({_one_line(error)}); {fix}") from None
+    sigma = record.get("sigma") if isinstance(record, dict) else None
+    if isinstance(sigma, bool) or not isinstance(sigma, (int, float)) or not math.isfinite(sigma) or sigma < 0:
+        raise RunFileError(f"{str(path)!r} is damaged: its sigma must be a number >= 0, got {sigma!r}; {fix}")
+    return float(sigma)
 
 
 def evaluate_run(
@@ -23,36 +213,57 @@ def evaluate_run(
     along the demo its episodes got (``best_waypoint``, ``mean_best_waypoint``), measured with the
     run's own waypoint boxes.
 
+    Every file of the run folder is checked before the model is loaded: a damaged, truncated or
+    hand-edited one is refused with a one-line :class:`~wayex.errors.RunFileError` that names it.
+
     :param run_dir: a folder written by ``wayex train``.
     :param episodes: episodes per placement.
     :param seed: placement seed of the first episode.
     :param deterministic: use the mean action.
     :param best: evaluate the best policy the run's evaluations saw (``best_model.zip``), not the last.
+    :raises RunFolderError: if the folder is no finished run, or one of its files cannot be used.
     """
-    import json
-
     if episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
     folder = Path(run_dir)
-    config, model, demo = load_run(folder, best=best)
-    env = get_task(config.task).make_env(seed=seed)
-    env.set_sigma_unit(config.expansion_sigma_unit)
+    model_file = folder / (BEST_MODEL_FILE if best else MODEL_FILE)
+    if (folder / CONFIG_FILE).is_file():  # a missing file is load_run's to report, as a folder that is no run
+        config = read_config(folder / CONFIG_FILE)
+        if model_file.is_file():
+            check_model_file(model_file, config)
+        check_rewarder_state(folder, config, best=best)
     sigma = 0.0
     curriculum = folder / CURRICULUM_FILE
     best_record = folder / BEST_FILE
     if best and best_record.is_file():
         # the best policy was trained up to the sigma of its own evaluation, not to the run's last one
-        sigma = float(json.loads(best_record.read_text())["sigma"])
+        sigma = read_sigma(best_record, fix=f"evaluate the last policy (no --best), or {_AGAIN}")
     elif curriculum.is_file():
-        sigma = float(json.loads(curriculum.read_text())["sigma"])
-    common = dict(episodes=episodes, demo_placement=demo.placement, deterministic=deterministic, seed=seed,
-                  rewarder=run_rewarder(folder, config, demo, best=best))
-    placements = {
-        "demo": evaluate(model, env, placement="demo", sigma=0.0, **common).as_dict(),
-        "trained_sigma": {**evaluate(model, env, placement="demo", sigma=sigma, **common).as_dict(), "sigma": sigma},
-        "full_distribution": evaluate(model, env, placement="uniform", sigma=0.0, **common).as_dict(),
-    }
-    env.close()
+        sigma = read_sigma(curriculum, fix=f"it holds the sigma knowledge expansion reached; {_AGAIN}")
+    try:
+        config, model, demo = load_run(folder, best=best)
+    except WayexError:
+        raise
+    except _LOAD_ERRORS as error:
+        raise RunFileError(
+            f"{str(model_file)!r} cannot be loaded with the settings of {str(folder / CONFIG_FILE)!r} "
+            f"({_one_line(error)}): one of them was damaged or changed after training; put back {CONFIG_FILE}'s "
+            f"settings, or {_AGAIN}"
+        ) from None
+    rewarder = run_rewarder(folder, config, demo, best=best)
+    env = get_task(config.task).make_env(seed=seed)
+    try:
+        check_observations(model, model_file, config, rewarder, env)
+        env.set_sigma_unit(config.expansion_sigma_unit)
+        common = dict(episodes=episodes, demo_placement=demo.placement, deterministic=deterministic, seed=seed,
+                      rewarder=rewarder)
+        placements = {
+            "demo": evaluate(model, env, placement="demo", sigma=0.0, **common).as_dict(),
+            "trained_sigma": {**evaluate(model, env, placement="demo", sigma=sigma, **common).as_dict(), "sigma": sigma},
+            "full_distribution": evaluate(model, env, placement="uniform", sigma=0.0, **common).as_dict(),
+        }
+    finally:
+        env.close()
     path = folder / f"eval_seed{seed}_n{episodes}{'_det' if deterministic else ''}{'_best' if best else ''}.json"
     report = {"run_dir": str(folder), "task": config.task, "deterministic": deterministic, "best": best,
               "placements": placements}
