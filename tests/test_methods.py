@@ -29,7 +29,7 @@ def test_unknown_method_and_wrong_algo_or_demo_count_are_refused_with_the_fix():
         get_method("ppo")
     with pytest.raises(ConfigError, match="--algo applies to wayex"):
         check_algo(get_method("sac-rb"), "td3")
-    with pytest.raises(ConfigError, match="choose one of sac, td3, ddpg, tqc"):
+    with pytest.raises(ConfigError, match="choose one of sac, td3, ddpg, tqc, crossq"):
         check_algo(get_method("wayex"), "ppo")
     with pytest.raises(ConfigError, match="one state-only demonstration"):
         TrainConfig(method="wayex", demos=100)
@@ -43,6 +43,7 @@ def test_unknown_method_and_wrong_algo_or_demo_count_are_refused_with_the_fix():
     [
         (dict(), "door-open__wayex-bound__s0"),
         (dict(target="reward", algo="tqc", seed=3), "door-open__wayex-reward-tqc__s3"),
+        (dict(algo="crossq"), "door-open__wayex-bound-crossq__s0"),
         (dict(method="sac-mcac", demos=1), "door-open__sac-mcac-d1__s0"),
         (dict(method="her", seed=1), "door-open__her__s1"),
         (dict(method="sac-sparse", demo_starts=0.25), "door-open__sac-sparse-ds0.25__s0"),
@@ -61,8 +62,46 @@ def test_defaults_that_depend_on_the_method_or_reading_are_resolved_into_the_con
 
 
 def test_entropy_options_are_refused_where_there_is_no_entropy_term():
-    with pytest.raises(ConfigError, match="apply to SAC and TQC"):
+    with pytest.raises(ConfigError, match="apply to SAC, TQC and CrossQ"):
         TrainConfig(algo="td3", target_entropy=0.0)
     with pytest.raises(ConfigError, match="has no entropy term"):
         TrainConfig(method="awac", ent_coef="0.1")
     assert TrainConfig(algo="tqc", target_entropy=-2.0).target_entropy == -2.0
+    assert TrainConfig(algo="crossq", target_entropy=-2.0).target_entropy == -2.0
+    assert TrainConfig(task="pick-and-place", algo="crossq").target_entropy == -2.0  # the task's own reaches CrossQ
+
+
+def test_the_critics_get_their_own_width_from_critic_net_arch():
+    from wayex.methods import network_architecture
+
+    assert network_architecture(TrainConfig(algo="crossq")) == [256, 256]
+    config = TrainConfig(algo="crossq", critic_net_arch=(2048, 2048))
+    assert network_architecture(config) == {"pi": [256, 256], "qf": [2048, 2048]}
+    assert TrainConfig.from_dict(config.to_dict()) == config
+    with pytest.raises(ValueError, match="critic-net-arch"):
+        TrainConfig(critic_net_arch=(0,))
+
+
+def test_crossq_carries_wayex_with_the_runs_widths_and_its_own_adam():
+    import dataclasses
+    from types import SimpleNamespace
+
+    from wayex.algorithms import WayExCrossQ
+    from wayex.methods import CROSSQ_ADAM_BETAS, algorithm_kwargs, model_class
+
+    wayex = get_method("wayex")
+    assert model_class(wayex, "crossq") is WayExCrossQ
+    with pytest.raises(ConfigError, match="--algo applies to wayex"):
+        check_algo(get_method("sac-sparse"), "crossq")
+    config = TrainConfig(algo="crossq", net_arch=(64, 64))
+    kwargs = algorithm_kwargs(wayex, config, "crossq")
+    # no tau (CrossQ has no target networks) and the entropy coefficient SAC's way; net_arch as a
+    # list gives actor and critics one width, and no optimizer_kwargs leaves CrossQ's betas in place
+    assert "tau" not in kwargs and kwargs["ent_coef"] == "auto"
+    assert kwargs["policy_kwargs"] == {"net_arch": [64, 64]}
+    assert kwargs["target_mode"] == "bound"
+    fused = algorithm_kwargs(wayex, dataclasses.replace(config, fast_update=True), "crossq")["policy_kwargs"]
+    assert fused["optimizer_kwargs"] == {"betas": CROSSQ_ADAM_BETAS, "fused": True}
+    # a critic width of its own (CrossQ's paper: a 2048-wide critic, a 256-wide actor)
+    paper = SimpleNamespace(**{**config.to_dict(), "net_arch": (256, 256), "critic_net_arch": (2048, 2048)})
+    assert algorithm_kwargs(wayex, paper, "crossq")["policy_kwargs"] == {"net_arch": {"pi": [256, 256], "qf": [2048, 2048]}}

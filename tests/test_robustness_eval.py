@@ -93,7 +93,7 @@ def test_a_damaged_file_is_named_in_one_line(run_copy, capsys, damage: Callable[
         ({"net_arch": 32}, "net_arch must be a list of whole numbers, got 32"),
         ({"net_arch": [32, "wide"]}, "net_arch must be a list of whole numbers"),
         ({"expansion": "yes"}, "expansion must be true or false, got the string 'yes'"),
-        ({"algo": "ppo"}, "algo must be one of 'sac', 'td3', 'ddpg', 'tqc', got the string 'ppo'"),
+        ({"algo": "ppo"}, "algo must be one of 'sac', 'td3', 'ddpg', 'tqc', 'crossq', got the string 'ppo'"),
         ({"growth_window": 2.5}, "growth_window must be a whole number or null, got 2.5"),
         ({"learning_rte": 0.1}, "learning_rte is not a setting"),
         ({"gamma": 1.5}, "--gamma must be in (0, 1), got 1.5"),

@@ -22,8 +22,14 @@ from wayex.errors import ConfigError
 from wayex.tasks.base import TaskSpec
 
 RewardKind = Literal["sparse", "dense", "waypoint"]
-ALGORITHMS = ("sac", "td3", "ddpg", "tqc")
+ALGORITHMS = ("sac", "td3", "ddpg", "tqc", "crossq")
 """Off-policy algorithms that carry WayEx (``--algo``)."""
+
+ENTROPY_ALGORITHMS = ("sac", "tqc", "crossq")
+"""The algorithms of :data:`ALGORITHMS` that tune an entropy coefficient (``--ent-coef``, ``--target-entropy``)."""
+
+CROSSQ_ADAM_BETAS = (0.5, 0.999)
+"""CrossQ's Adam betas, which sb3-contrib sets only when the policy is given no ``optimizer_kwargs``."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -172,9 +178,9 @@ def model_class(method: MethodSpec, algo: str = "sac") -> type:
     """
     check_algo(method, algo)
     if method.uses_waypoints:
-        from wayex.algorithms import WayExDDPG, WayExSAC, WayExTD3, WayExTQC
+        from wayex.algorithms import WayExCrossQ, WayExDDPG, WayExSAC, WayExTD3, WayExTQC
 
-        return {"sac": WayExSAC, "td3": WayExTD3, "ddpg": WayExDDPG, "tqc": WayExTQC}[algo]
+        return {"sac": WayExSAC, "td3": WayExTD3, "ddpg": WayExDDPG, "tqc": WayExTQC, "crossq": WayExCrossQ}[algo]
     if method.pretraining:
         from wayex.algorithms.awac import AWAC
 
@@ -271,6 +277,21 @@ def replay_capacity(config: Any) -> int:
     return min(config.buffer_size, config.steps)
 
 
+def network_architecture(config: Any) -> list[int] | dict[str, list[int]]:
+    """The policy's ``net_arch``: ``net_arch`` for actor and critics, unless the critics have their own width.
+
+    A config with a ``critic_net_arch`` (not None) gives the critics those layers and the actor
+    ``net_arch``, as SB3's ``dict(pi=..., qf=...)``; CrossQ's paper trains a [2048, 2048] critic
+    with a [256, 256] actor.
+
+    :param config: the run's :class:`~wayex.training.TrainConfig`.
+    """
+    critic = getattr(config, "critic_net_arch", None)
+    if critic is None:
+        return list(config.net_arch)
+    return {"pi": list(config.net_arch), "qf": list(critic)}
+
+
 def algorithm_kwargs(method: MethodSpec, config: Any, algo: str) -> dict[str, Any]:
     """Constructor arguments of the method's algorithm from a :class:`~wayex.training.TrainConfig`."""
     kwargs: dict[str, Any] = dict(
@@ -280,12 +301,15 @@ def algorithm_kwargs(method: MethodSpec, config: Any, algo: str) -> dict[str, An
         batch_size=config.batch_size,
         tau=config.tau,
         gamma=config.gamma,
-        policy_kwargs={"net_arch": list(config.net_arch)},
+        policy_kwargs={"net_arch": network_architecture(config)},
         seed=config.seed,
         device=config.device,
         verbose=0,
     )
-    if algo in ("sac", "tqc") and not method.pretraining:
+    if algo == "crossq":
+        # CrossQ has no target networks, so no Polyak coefficient to take
+        del kwargs["tau"]
+    if algo in ENTROPY_ALGORITHMS and not method.pretraining:
         ent_coef: Any = config.ent_coef
         if not str(ent_coef).startswith("auto"):
             ent_coef = float(ent_coef)
@@ -316,7 +340,11 @@ def algorithm_kwargs(method: MethodSpec, config: Any, algo: str) -> dict[str, An
             kwargs["fast_update"] = True
         else:
             # the other algorithms have no fast loop: fused Adam is all of theirs
-            kwargs["policy_kwargs"] = with_fused_adam(kwargs["policy_kwargs"])
+            policy_kwargs = kwargs["policy_kwargs"]
+            if algo == "crossq":
+                # optimizer_kwargs of any kind replace CrossQ's default betas: keep them
+                policy_kwargs = {**policy_kwargs, "optimizer_kwargs": {"betas": CROSSQ_ADAM_BETAS}}
+            kwargs["policy_kwargs"] = with_fused_adam(policy_kwargs)
     if method.goal_conditioned:
         from stable_baselines3 import HerReplayBuffer
 

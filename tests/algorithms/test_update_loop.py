@@ -5,10 +5,10 @@ from typing import Any
 import gymnasium as gym
 import pytest
 import torch as th
-from sb3_contrib import TQC
+from sb3_contrib import TQC, CrossQ
 from stable_baselines3 import DDPG, SAC, TD3
 
-from wayex.algorithms import AWAC, MCACSAC, WayExDDPG, WayExSAC, WayExTD3, WayExTQC
+from wayex.algorithms import AWAC, MCACSAC, CrossQUpdate, WayExCrossQ, WayExDDPG, WayExSAC, WayExTD3, WayExTQC
 from wayex.algorithms.sac_loop import CriticTargetSAC
 from wayex.algorithms.wayex_base import WayExMixin
 from wayex.algorithms.update_loop import ActorCriticUpdate
@@ -17,9 +17,16 @@ TINY: dict[str, Any] = dict(learning_starts=50, batch_size=32, buffer_size=500, 
 NET = dict(net_arch=[32, 32])
 
 
+class LoopCrossQ(CrossQUpdate, CrossQ):
+    """sb3-contrib's CrossQ, trained by the shared loop with CrossQ's hooks."""
+
+
 @pytest.mark.parametrize(
     "cls, parent",
-    [(CriticTargetSAC, SAC), (WayExSAC, SAC), (MCACSAC, SAC), (AWAC, SAC), (WayExTD3, TD3), (WayExDDPG, TD3), (WayExTQC, TQC)],
+    [
+        (CriticTargetSAC, SAC), (WayExSAC, SAC), (MCACSAC, SAC), (AWAC, SAC), (WayExTD3, TD3), (WayExDDPG, TD3),
+        (WayExTQC, TQC), (LoopCrossQ, CrossQ), (WayExCrossQ, CrossQ),
+    ],
     ids=lambda c: c.__name__,
 )
 def test_every_algorithm_trains_with_the_one_loop(cls, parent):
@@ -42,6 +49,7 @@ class UnreachableFloor(gym.Wrapper):
 # cadences that cross train() calls: TD3's delay counts over training, SAC's interval within a call
 SAC_CADENCE = dict(target_update_interval=2, train_freq=2, gradient_steps=3)
 TD3_CADENCE = dict(policy_delay=3, train_freq=3, gradient_steps=2)
+CROSSQ_CADENCE = dict(policy_delay=2, train_freq=3, gradient_steps=2)
 
 
 @pytest.mark.parametrize(
@@ -52,6 +60,8 @@ TD3_CADENCE = dict(policy_delay=3, train_freq=3, gradient_steps=2)
         (WayExTQC, TQC, SAC_CADENCE),
         (WayExTD3, TD3, TD3_CADENCE),
         (WayExDDPG, DDPG, dict(train_freq=3, gradient_steps=2)),
+        (LoopCrossQ, CrossQ, CROSSQ_CADENCE),
+        (WayExCrossQ, CrossQ, CROSSQ_CADENCE),
     ],
     ids=lambda c: c.__name__ if isinstance(c, type) else None,
 )
@@ -80,3 +90,36 @@ def test_awac_logs_its_keys_in_its_order(point_env, use_mcac):
     expected = ["train/learning_rate", "train/n_updates", "train/actor_loss", "train/critic_loss"]
     expected += ["awac/advantage_mean", "awac/weight_max", "awac/clipped_fraction"]
     assert keys == expected + (["mcac/mc_active_fraction"] if use_mcac else [])
+
+
+@pytest.mark.parametrize("ent_coef", ["auto", 0.1])
+@pytest.mark.parametrize("cls", [LoopCrossQ, WayExCrossQ], ids=lambda c: c.__name__)
+def test_crossq_through_the_loop_is_sb3_contribs_crossq_bit_for_bit(cls, ent_coef, point_env):
+    # CrossQ's own cadence (policy_delay 3, one update per step): the batch-norm statistics, which
+    # the joint pass and the actor's sample update in train mode only, must come out the same too,
+    # past the renormalisation's warm-up (after which the running statistics enter the forward pass)
+    models = []
+    for algorithm in (CrossQ, cls):
+        env = UnreachableFloor(type(point_env)(seed=0))
+        extra = dict(waypoint_warmup_steps=0) if issubclass(algorithm, WayExMixin) else {}
+        policy_kwargs = dict(NET, renorm_warmup_steps=30)
+        model = algorithm("MlpPolicy", env, ent_coef=ent_coef, **{**TINY, "policy_kwargs": policy_kwargs, **extra})
+        model.learn(150)
+        models.append(model)
+    theirs, ours = models
+    state = theirs.policy.state_dict()
+    assert any(key.endswith("ra_mean") for key in state) and int(state["critic.qf0.0.steps"]) > 30
+    assert list(ours.policy.state_dict()) == list(state)
+    for key, value in ours.policy.state_dict().items():
+        assert th.equal(value, state[key]), key
+    for name in ("actor", "critic"):
+        assert str(getattr(ours, name).optimizer.state_dict()) == str(getattr(theirs, name).optimizer.state_dict())
+    if ent_coef == "auto":
+        assert th.equal(ours.log_ent_coef, theirs.log_ent_coef)
+    logged = [[(k, v) for k, v in m.logger.name_to_value.items() if k.startswith("train/")] for m in models]
+    assert [(k, v) for k, v in logged[1] if k in dict(logged[0])] == logged[0]
+    assert ("train/ent_coef_loss" in dict(logged[0])) == (ent_coef == "auto")
+    # the joint pass leaves the critics' batch norm in eval mode, the actor's too, as CrossQ does
+    for model in models:
+        modes = [m.training for m in model.policy.modules() if type(m).__name__ == "BatchRenorm1d"]
+        assert modes and not any(modes)

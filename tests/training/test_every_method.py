@@ -17,7 +17,7 @@ TINY = dict(steps=400, learning_starts=160, waypoint_warmup_steps=50, eval_freq=
             batch_size=32, net_arch=(32, 32), progress=False, buffer_size=2000, pretrain_steps=50)
 CASES = [("door-open", dict(method=name)) for name in method_names() if name != "wayex"] + [
     ("door-open", dict(method="wayex", algo=algo, target=target))
-    for algo, target in (("sac", "reward"), ("td3", "bound"), ("ddpg", "paper"), ("tqc", "reward"))
+    for algo, target in (("sac", "reward"), ("td3", "bound"), ("ddpg", "paper"), ("tqc", "reward"), ("crossq", "bound"))
 ] + [(task, dict(method=name)) for task in task_ids() if task != "door-open" for name in method_names()]
 
 
@@ -59,6 +59,26 @@ def test_trains_saves_and_loads(task, case, tmp_path, demo_files):
     assert action.shape == (demo.actions.shape[1],) and np.all(np.abs(action) <= 1.0)
     report = evaluate_run(result.run_dir, episodes=1, seed=0)
     assert set(report["placements"]) == {"demo", "trained_sigma", "full_distribution"}
+
+
+def test_the_cli_trains_wayex_on_crossq_and_resumes_it(tmp_path):
+    from wayex.algorithms import WayExCrossQ
+    from wayex.cli import main
+    from wayex.training import resume_run
+
+    out = tmp_path / "crossq"
+    args = ["--algo", "crossq", "--steps", "300", "--out", str(out), "--learning-starts", "160", "--waypoint-warmup-steps", "50",
+            "--eval-freq", "300", "--eval-episodes", "1", "--eval-full-episodes", "1", "--batch-size", "32", "--net-arch", "32", "32",
+            "--buffer-size", "2000", "--keep-checkpoint", "--torch-threads", "1", "--no-progress"]
+    assert main(["train", "door-open", *args]) == 0
+    saved = yaml.safe_load((out / "config.yaml").read_text())
+    assert saved["algo"] == "crossq" and saved["net_arch"] == [32, 32]
+    _, policy, _ = load_run(out)
+    model = getattr(policy, "model", policy)  # a task that observes its waypoint score wraps the model
+    assert isinstance(model, WayExCrossQ) and model.policy_delay == 3
+    assert model.critic.qf0[1].out_features == 32  # --net-arch sets the critics' width too, not CrossQ's 1024
+    resumed = resume_run(out, steps=400)
+    assert resumed.resumed_from_step == 300 and int(resumed.evaluations[-1]["timesteps"]) == 400
 
 
 @pytest.mark.parametrize("name", ["sac-rb", "sac-mcac", "awac-mcac"])

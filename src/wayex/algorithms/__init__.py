@@ -9,6 +9,7 @@ from wayex.algorithms.mcac import MCACSAC, MCReturnReplayBuffer, MCReturnReplayB
 from wayex.algorithms.targets import TargetMode, waypoint_floor, wayex_target
 from wayex.algorithms.train_log import DeviceLog, HostLog, TrainLog
 from wayex.algorithms.wayex_base import WayExMixin
+from wayex.algorithms.wayex_crossq import CrossQUpdate, WayExCrossQ
 from wayex.algorithms.wayex_ddpg import WayExDDPG
 from wayex.algorithms.wayex_sac import WayExSAC
 from wayex.algorithms.wayex_td3 import WayExTD3
@@ -16,6 +17,7 @@ from wayex.algorithms.wayex_tqc import WayExTQC
 
 __all__ = [
     "AWAC",
+    "CrossQUpdate",
     "DeviceLog",
     "HostLog",
     "MCACSAC",
@@ -23,6 +25,7 @@ __all__ = [
     "MCReturnReplayBufferSamples",
     "TargetMode",
     "TrainLog",
+    "WayExCrossQ",
     "WayExDDPG",
     "WayExMixin",
     "WayExSAC",

@@ -3,7 +3,8 @@
 SB3 forms the target inside ``SAC.train()``; WayEx and MCAC change nothing else. Rather than each
 copying the whole loop, both subclass :class:`CriticTargetSAC`, whose ``train()`` is the shared
 loop of :mod:`wayex.algorithms.update_loop` with SAC's hooks
-(:class:`~wayex.algorithms.sac_update.SACUpdate`), and override
+(:class:`~wayex.algorithms.sac_update.SACUpdate`), and override the target's hook: WayEx
+:meth:`~wayex.algorithms.update_loop.ActorCriticUpdate._target_from_next`, MCAC
 :meth:`~wayex.algorithms.update_loop.ActorCriticUpdate._critic_target` (and, to log the critics'
 estimates, :meth:`~wayex.algorithms.update_loop.ActorCriticUpdate._observe_critic`).
 
@@ -34,9 +35,9 @@ class CriticTargetSAC(SACUpdate, SAC):
 
     Unchanged, it computes what SB3's SAC computes (tested to identical parameters): its
     ``train()`` is :class:`~wayex.algorithms.update_loop.ActorCriticUpdate`'s loop with SAC's hooks.
-    Subclasses override :meth:`_critic_target`, and to log the critics' estimates,
-    :meth:`_observe_critic`; both put what they log in the
-    :class:`~wayex.algorithms.train_log.TrainLog` they are given, whose means ``train()`` writes
+    Subclasses override :meth:`_target_from_next` or :meth:`_critic_target`, and to log the
+    critics' estimates, :meth:`_observe_critic`; each puts what it logs in the
+    :class:`~wayex.algorithms.train_log.TrainLog` it is given, whose means ``train()`` writes
     to the logger.
 
     :param policy: as SAC.

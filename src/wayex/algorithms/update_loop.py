@@ -1,10 +1,10 @@
 """The one update loop of SB3's off-policy actor-critics, with a hook at each place they differ.
 
-SB3 writes ``train()`` out once per algorithm: SAC, TD3 (and DDPG) and sb3-contrib's TQC repeat
-the same loop (sample a batch, form the critic target, step the critic, maybe step the actor,
-maybe move the target networks, log the means) and differ only in a few expressions. wayex's
-variants (WayEx, MCAC, AWAC) change fewer still. :class:`ActorCriticUpdate` is that loop, written
-once; an algorithm fills in the hooks where it differs:
+SB3 writes ``train()`` out once per algorithm: SAC, TD3 (and DDPG) and sb3-contrib's TQC and
+CrossQ repeat the same loop (sample a batch, form the critic target, step the critic, maybe step
+the actor, maybe move the target networks, log the means) and differ only in a few expressions.
+wayex's variants (WayEx, MCAC, AWAC) change fewer still. :class:`ActorCriticUpdate` is that loop,
+written once; an algorithm fills in the hooks where it differs:
 
 =========================  ==========================================================
 hook                       what it decides
@@ -14,7 +14,12 @@ hook                       what it decides
 ``_sample_replay``         where a batch comes from (WayEx checks its waypoint columns)
 ``_sample_actor``          the actor's fresh actions before the target (SAC's entropy step)
 ``_next_values``           V'(s'), from the target networks: the one place it is computed
-``_critic_target``         what V'(s') becomes: ``r + gamma (1 - d) V'(s')`` unless overridden
+                           (CrossQ, which has none, takes it from its joint pass)
+``_target_from_next``      what V'(s') becomes: ``r + gamma (1 - d) V'(s')`` unless overridden
+``_critic_target``         the batch's target: ``_target_from_next`` of ``_next_values`` (MCAC:
+                           also its Monte-Carlo return)
+``_critic_estimates``      the critics' estimates for (s, a) and their target: the critic forward
+                           after ``_critic_target``, or (CrossQ) one batch-norm pass for both
 ``_observe_critic``        statistics of the critics' estimates (WayEx's ``train/q_mean``)
 ``_critic_loss``           the loss of the estimates against the target
 ``_actor_update_due``      whether this update steps the actor (TD3's policy delay)
@@ -56,7 +61,7 @@ class ActorSample(NamedTuple):
 
 
 class ActorCriticUpdate:
-    """SB3's off-policy actor-critic ``train()``, once, for SAC, TD3, DDPG, TQC and their variants.
+    """SB3's off-policy actor-critic ``train()``, once, for SAC, TD3, DDPG, TQC, CrossQ and their variants.
 
     Put it before the SB3 algorithm in the bases (after any mixin that overrides its hooks). The
     hooks without a default raise :class:`NotImplementedError`; each algorithm's class fills them.
@@ -106,7 +111,8 @@ class ActorCriticUpdate:
         """The actor's fresh actions before the critic target, or None where it draws none there.
 
         SAC draws them first, and steps its entropy coefficient with them, so the target sees the
-        coefficient of this update; TD3 and AWAC draw their actor's actions after the critic step.
+        coefficient of this update; TD3, AWAC and CrossQ draw their actor's actions after the
+        critic step.
 
         :param replay_data: the batch.
         :param log: where the entropy coefficient's statistics go.
@@ -130,17 +136,50 @@ class ActorCriticUpdate:
         discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
         return replay_data.rewards + (1 - replay_data.dones) * discounts * next_values
 
-    def _critic_target(self, replay_data: Any, ent_coef: th.Tensor | None, update: int, log: TrainLog) -> th.Tensor:
-        """The critic target of the batch, under no_grad: the Bellman target of :meth:`_next_values`.
+    def _target_from_next(self, replay_data: Any, next_values: th.Tensor, update: int, log: TrainLog) -> th.Tensor:
+        """What V'(s') becomes, under no_grad: the Bellman target unless a variant bounds it.
 
-        WayEx and MCAC override this, and only this, of the critic's update.
+        Apart from :meth:`_critic_target`, so that a target written on V'(s') (WayEx's) applies
+        wherever V'(s') comes from: the target networks, or CrossQ's joint pass.
+
+        :param replay_data: the batch.
+        :param next_values: V'(s'), shape (B, 1) or (B, N).
+        :param update: the index of this gradient update since training began (0 for the first).
+        :param log: where a variant puts the statistics of its target.
+        """
+        return self._bellman_target(replay_data, next_values)
+
+    def _critic_target(self, replay_data: Any, ent_coef: th.Tensor | None, update: int, log: TrainLog) -> th.Tensor:
+        """The critic target of the batch, under no_grad: :meth:`_target_from_next` of :meth:`_next_values`.
+
+        MCAC overrides this: its target needs V' at each episode's last state as well as at s'.
 
         :param replay_data: the batch.
         :param ent_coef: this update's entropy coefficient, None where the algorithm has none.
         :param update: the index of this gradient update since training began (0 for the first).
         :param log: where a variant puts the statistics of its target.
         """
-        return self._bellman_target(replay_data, self._next_values(replay_data, ent_coef))
+        return self._target_from_next(replay_data, self._next_values(replay_data, ent_coef), update, log)
+
+    def _critic_estimates(
+        self, replay_data: Any, ent_coef: th.Tensor | None, update: int, log: TrainLog
+    ) -> tuple[Any, th.Tensor]:
+        """The critics' estimates for the batch's (s, a), in the graph, and the target they learn.
+
+        The target comes first, under no_grad, as SB3 computes it; the estimates are the online
+        critics' forward pass. CrossQ, which has no target networks, overrides this: one pass of the
+        critics over (s, a) and (s', a') gives both, so that batch norm sees the two together.
+
+        :param replay_data: the batch.
+        :param ent_coef: this update's entropy coefficient, None where the algorithm has none (or,
+            as CrossQ, reads it here rather than with the actor's sample).
+        :param update: the index of this gradient update since training began (0 for the first).
+        :param log: where the target's statistics go.
+        :return: the critics' output for (s, a) and the target, from :meth:`_critic_target`.
+        """
+        with th.no_grad():
+            target_q_values = self._critic_target(replay_data, ent_coef, update, log)
+        return self.critic(replay_data.observations, replay_data.actions), target_q_values
 
     def _observe_critic(self, current_q_values: Any, log: TrainLog) -> None:
         """See the critics' estimates for the batch's own actions, to log them (SB3 logs none).
@@ -153,7 +192,7 @@ class ActorCriticUpdate:
         """The critics' loss against the target.
 
         :param current_q_values: the critics' output for (s, a).
-        :param target_q_values: from :meth:`_critic_target`.
+        :param target_q_values: from :meth:`_critic_estimates`.
         """
         raise NotImplementedError
 
@@ -210,10 +249,7 @@ class ActorCriticUpdate:
             sample = self._sample_actor(replay_data, log)
             ent_coef = None if sample is None else sample.ent_coef
 
-            with th.no_grad():
-                target_q_values = self._critic_target(replay_data, ent_coef, update, log)
-
-            current_q_values = self.critic(replay_data.observations, replay_data.actions)
+            current_q_values, target_q_values = self._critic_estimates(replay_data, ent_coef, update, log)
             self._observe_critic(current_q_values, log)
             critic_loss = self._critic_loss(current_q_values, target_q_values)
             log.append("train/critic_loss", critic_loss)

@@ -1,16 +1,16 @@
 """What every WayEx algorithm shares: its options, its replay buffer and its critic target.
 
-Each algorithm (SAC, TD3, DDPG, TQC) runs the shared update loop of
-:mod:`wayex.algorithms.update_loop` and computes its own next-state value V'(s') there
-(``_next_values``); :class:`WayExMixin` fills the loop's critic-target hook with
-:meth:`WayExMixin._wayex_critic_target` of that value, which applies
+Each algorithm (SAC, TD3, DDPG, TQC, CrossQ) runs the shared update loop of
+:mod:`wayex.algorithms.update_loop` and computes its own next-state value V'(s') there (from its
+target networks in ``_next_values``, CrossQ from its joint batch-norm pass);
+:class:`WayExMixin` fills the loop's hook that turns V'(s') into the target
+(``_target_from_next``) with :meth:`WayExMixin._wayex_critic_target`, which applies
 :func:`~wayex.algorithms.targets.wayex_target` and puts what is logged in the loop's
 :class:`~wayex.algorithms.train_log.TrainLog`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import torch as th
@@ -28,8 +28,8 @@ class WayExMixin:
     It checks the WayEx options, installs :class:`~wayex.algorithms.buffers.WaypointReplayBuffer`
     as the replay buffer and computes the critic target from a batch and the algorithm's V'(s'):
     of the shared update loop (:class:`~wayex.algorithms.update_loop.ActorCriticUpdate`, which
-    must follow it in the bases) it fills the hooks that sample the batch, form the target and log
-    ``train/q_mean``.
+    must follow it in the bases) it fills the hooks that sample the batch, turn V'(s') into the
+    target and log ``train/q_mean``.
     The options are plain attributes, so the model saves and loads as its SB3 parent does (the
     reading comes back as a string, which :mod:`wayex.algorithms.targets` accepts).
 
@@ -47,8 +47,6 @@ class WayExMixin:
     gamma: float
     replay_buffer: ReplayBuffer | None
     _vec_normalize_env: VecNormalize | None
-    # the algorithm's V'(s'), a hook of the update loop that follows this mixin in the bases
-    _next_values: Callable[[Any, th.Tensor | None], th.Tensor]
 
     def __init__(
         self,
@@ -96,8 +94,8 @@ class WayExMixin:
     def _sample_replay(self, batch_size: int) -> WaypointReplayBufferSamples:
         return self._sample_waypoint_batch(batch_size)
 
-    def _critic_target(self, replay_data: Any, ent_coef: th.Tensor | None, update: int, log: TrainLog) -> th.Tensor:
-        return self._wayex_critic_target(replay_data, self._next_values(replay_data, ent_coef), update=update, log=log)
+    def _target_from_next(self, replay_data: Any, next_values: th.Tensor, update: int, log: TrainLog) -> th.Tensor:
+        return self._wayex_critic_target(replay_data, next_values, update=update, log=log)
 
     def _observe_critic(self, current_q_values: Any, log: TrainLog) -> None:
         log.append("train/q_mean", current_q_values[0].mean())
@@ -113,8 +111,8 @@ class WayExMixin:
         """The WayEx critic target of a batch, shaped like ``next_values``.
 
         :param replay_data: the batch.
-        :param next_values: the algorithm's V'(s') from its target networks, shape (B, 1), or
-            (B, N) for a distributional critic (one column per target quantile).
+        :param next_values: the algorithm's V'(s') (from its target networks, or CrossQ's joint
+            pass), shape (B, 1), or (B, N) for a distributional critic (one column per target quantile).
         :param update: index of this gradient update since training began (0 for the first);
             the first ``waypoint_warmup_steps`` updates learn the floor alone.
         :param log: where the floor's share of the targets (``wayex/floor_active_fraction``) and

@@ -12,7 +12,7 @@ if TYPE_CHECKING:
     from wayex.tasks.base import TaskSpec
 
 Method = Literal["wayex", "sac-sparse", "sac-dense", "her", "sac-rb", "sac-mcac", "awac", "awac-mcac"]
-Algo = Literal["sac", "td3", "ddpg", "tqc"]
+Algo = Literal["sac", "td3", "ddpg", "tqc", "crossq"]
 
 
 def _task_spec(task: str) -> TaskSpec | None:
@@ -36,12 +36,13 @@ _WAYPOINT_SETTINGS = ("initial_threshold", "threshold_step_multiplier", "thresho
 _ENTROPY_SETTINGS = ("target_entropy", "demo_start_target_entropy")
 """Settings of SAC's tuned entropy coefficient: a task's own reach only a run that has one."""
 
-_NOT_TASK_SETTINGS = ("task", "method", "algo", "seed", "given", "task_defaults")
+_NOT_TASK_SETTINGS = ("task", "method", "algo", "seed", "given", "task_defaults", "preset")
 """What a run is, rather than how it trains: no task's own settings may set these."""
 
 
 SETTINGS_BEFORE_THEY_EXISTED: dict[str, Any] = {
     "observe_waypoints": False, "threshold_steps": "both", "task_defaults": False, "eval_full_episodes": 0,
+    "preset": "wayex",
 }
 """What a run did where its config.yaml predates an option (0.1.0's behaviour)."""
 
@@ -55,7 +56,9 @@ class TrainConfig:
     method: Method = "wayex"
     """wayex (ours, one state-only demo) or a baseline of the paper (see `wayex methods`)."""
     algo: Algo = "sac"
-    """Off-policy algorithm that carries WayEx (sac, td3, ddpg, tqc); the baselines are defined on SAC or AWAC."""
+    """Off-policy algorithm that carries WayEx (sac, td3, ddpg, tqc, crossq); the baselines are defined on SAC or AWAC."""
+    preset: Literal["wayex", "paper"] = "wayex"
+    """Where every setting not given starts (wayex.presets): wayex (the project's recipe, with the task's own settings) or paper (the paper's method exactly as written: Eq. 2-4, Alg. 1, batch 2048, no task settings). --help-config prints each resolved setting and where it came from."""
     task_defaults: bool = True
     """Start from the task's own settings (`wayex tasks` lists them) wherever a setting is not given; --no-task-defaults: the library's defaults everywhere."""
     given: tuple[str, ...] = field(default=(), compare=False)
@@ -90,6 +93,8 @@ class TrainConfig:
     """Polyak coefficient of the target critics (SB3: 0.005). 0.02 lets over-estimated values off the demo fall back 4x sooner (docs/design.md)."""
     net_arch: tuple[int, ...] = (256, 256)
     """Hidden layer sizes of actor and critics."""
+    critic_net_arch: tuple[int, ...] | None = None
+    """Hidden layer sizes of the critics alone (none: --net-arch); CrossQ's paper trains [2048, 2048] critics with a [256, 256] actor."""
     ent_coef: str = "auto"
     """SAC entropy coefficient: auto (tuned) or a number."""
     action_noise: float = 0.1
@@ -183,22 +188,23 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         from wayex.errors import ConfigError
-        from wayex.methods import check_algo, get_method
+        from wayex.methods import ENTROPY_ALGORITHMS, check_algo, get_method
 
         spec = _task_spec(self.task)
         method = get_method(self.method)
         check_algo(method, self.algo)
         method.check_demos(self.demos)
         # check_algo has refused any other --algo, so TD3, DDPG and AWAC are the ones without it
-        has_entropy_term = self.algo in ("sac", "tqc") and not method.pretraining
+        has_entropy_term = self.algo in ENTROPY_ALGORITHMS and not method.pretraining
         object.__setattr__(self, "given", tuple(sorted(set(self.given))))
         unknown = set(self.given) - {f.name for f in fields(self)}
         if unknown:  # checked whether or not a task has settings of its own, so a misspelt name never passes
             raise ConfigError(f"given: {', '.join(sorted(unknown))} are not train settings")
+        self._take_preset()
         if self.task_defaults and spec is not None:
             self._take_task_defaults(spec.train_defaults, has_entropy_term=has_entropy_term)
         if (self.target_entropy is not None or self.ent_coef not in ("auto", "0")) and not has_entropy_term:
-            raise ConfigError(f"--ent-coef and --target-entropy apply to SAC and TQC; {self.method} on {self.algo if not method.pretraining else 'AWAC'} has no entropy term")
+            raise ConfigError(f"--ent-coef and --target-entropy apply to SAC, TQC and CrossQ; {self.method} on {self.algo if not method.pretraining else 'AWAC'} has no entropy term")
         if self.demo_index >= self.demos and method.learns_from_demo_transitions:
             raise ConfigError(
                 f"--demo-index {self.demo_index}: the demo that gives the start/goal must be one of the "
@@ -226,7 +232,7 @@ class TrainConfig:
             if not has_entropy_term or self.ent_coef != "auto":
                 raise ConfigError(
                     "--demo-start-target-entropy changes the target of SAC's tuned entropy coefficient: it needs "
-                    f"--algo sac or tqc with --ent-coef auto (got {self.method} on {self.algo}, --ent-coef {self.ent_coef})"
+                    f"--algo sac, tqc or crossq with --ent-coef auto (got {self.method} on {self.algo}, --ent-coef {self.ent_coef})"
                 )
             if not math.isfinite(self.demo_start_target_entropy):
                 raise ConfigError(f"--demo-start-target-entropy must be a finite number, got {self.demo_start_target_entropy}")
@@ -265,12 +271,37 @@ class TrainConfig:
         if not self.net_arch or any(n < 1 for n in self.net_arch):
             raise ValueError(f"--net-arch needs positive layer sizes, got {self.net_arch}")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
+        if self.critic_net_arch is not None:
+            if not self.critic_net_arch or any(n < 1 for n in self.critic_net_arch):
+                raise ValueError(f"--critic-net-arch needs positive layer sizes, got {self.critic_net_arch}")
+            object.__setattr__(self, "critic_net_arch", tuple(int(n) for n in self.critic_net_arch))
         try:  # refuse a bad waypoint setting here, before a run folder is made
             self.waypoint_reward_config(episode_length=1)
         except ValueError as error:
             # whole names only: threshold_growth is also the tail of max_threshold_growth
             option = re.compile(r"\b(" + "|".join(_WAYPOINT_SETTINGS) + r")\b")
             raise ConfigError(option.sub(lambda m: "--" + m.group(1).replace("_", "-"), str(error))) from error
+
+    def _take_preset(self) -> None:
+        """Set each of the preset's settings that is not given and is at the library's default."""
+        from wayex.errors import ConfigError
+        from wayex.presets import get_preset
+
+        try:
+            preset = get_preset(self.preset)
+        except ValueError as error:
+            raise ConfigError(f"--preset: {error}") from None
+        library = {f.name: f.default for f in fields(self)}
+        for name, value in preset.settings.items():
+            if name in self.given or getattr(self, name) != library[name]:
+                continue
+            object.__setattr__(self, name, value)
+
+    def setting_sources(self) -> dict[str, str]:
+        """Where each resolved setting came from (:func:`wayex.presets.setting_sources`)."""
+        from wayex.presets import setting_sources
+
+        return setting_sources(self)
 
     def _take_task_defaults(self, defaults: dict[str, Any], *, has_entropy_term: bool) -> None:
         """Set each of the task's own settings that is not given and is at the library's default.
@@ -311,12 +342,14 @@ class TrainConfig:
         The tag is ``wayex-<target>[-<algo>]`` for WayEx (the algorithm only when not SAC),
         ``<method>-d<demos>`` for the methods that learn from demo transitions, the method otherwise,
         and ends in ``-ds<p>`` with ``--demo-starts p``, so that runs with and without the
-        curriculum do not share a folder.
+        curriculum do not share a folder; a preset other than ``wayex`` leads it.
 
         >>> TrainConfig(method="awac", demos=100, seed=2).run_name
         'door-open__awac-d100__s2'
         >>> TrainConfig(task="assembly", demo_starts=0.5).run_name
         'assembly__wayex-bound-ds0.5__s0'
+        >>> TrainConfig(preset="paper").run_name
+        'door-open__paper-wayex-paper__s0'
         """
         from wayex.methods import get_method
 
@@ -329,6 +362,8 @@ class TrainConfig:
             tag = self.method
         if self.demo_starts > 0:
             tag += f"-ds{self.demo_starts:g}"
+        if self.preset != "wayex":
+            tag = f"{self.preset}-{tag}"
         return f"{self.task.replace('/', '_')}__{tag}__s{self.seed}"
 
     def to_dict(self) -> dict[str, Any]:
@@ -336,6 +371,7 @@ class TrainConfig:
         data = asdict(self)
         del data["given"]  # the settings are resolved: read back, every key counts as given
         data["net_arch"] = list(self.net_arch)
+        data["critic_net_arch"] = None if self.critic_net_arch is None else list(self.critic_net_arch)
         return data
 
     @classmethod

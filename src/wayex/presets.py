@@ -1,0 +1,137 @@
+"""Presets: named starting points for every ``wayex train`` setting.
+
+A run's settings are resolved in three layers, each over the one before: the preset, then (where
+the preset takes them) the task's own settings (``TaskSpec.train_defaults``), then what the user
+gave. ``wayex train TASK --preset paper --help-config`` prints every resolved setting and the layer
+it came from.
+
+``paper`` is the method exactly as the paper (Levy, Saini & Shrivastava) states it: Alg. 1's
+target, Eq. 2-3's uniform thresholds growing by eps = 0.001 after 10 misses with no cap or window,
+Eq. 3's far-value cliff, Eq. 4's sigma rule in the placement's own units, its batch size of 2048,
+no task settings and none of wayex's extensions. Where the paper gives no number (the initial
+threshold, SAC's constants) it takes the library's reading of the paper's text (the initial
+threshold of 5 cm) or stable-baselines3's SAC default (tau 0.005, 100 random steps), never a
+value tuned on a task. ``wayex`` is the project's recipe: the library's defaults, which go beyond
+the paper wherever a measurement said so (docs/design.md), and the task's own settings.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any, Literal
+
+if TYPE_CHECKING:
+    from wayex.training.config import TrainConfig
+
+PresetName = Literal["wayex", "paper"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Preset:
+    """A named set of train settings (:class:`~wayex.training.TrainConfig` field names).
+
+    :param name: what ``--preset`` takes.
+    :param description: one line for ``--help``.
+    :param settings: the values this preset gives, over the library's defaults.
+    """
+
+    name: str
+    description: str
+    settings: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "settings", MappingProxyType(dict(self.settings)))
+
+
+PAPER_SETTINGS: dict[str, Any] = {
+    "target": "paper",                    # Alg. 1: R = max(r, gamma * critic(s'))
+    "waypoint_warmup_steps": 1000,        # §III-D: 1000 steps on r alone
+    "initial_threshold": 0.05,            # Eq. 2: no number in the paper; the library's reading (5 cm)
+    "threshold_step_multiplier": 0.0,     # Eq. 2: one uniform threshold per waypoint
+    "threshold_steps": "both",            # (unused with a multiplier of 0)
+    "threshold_growth": 0.001,            # §III-C: eps = 0.001
+    "misses_before_growth": 10,           # §III-C: after 10 consecutive misses
+    "growth_window": None,                # §III-C: every miss counts
+    "max_threshold_growth": None,         # §III-C: growth is not capped
+    "near_value_slope": 0.0,              # Eq. 3: the far value off every box
+    "near_value_radius": None,
+    "near_window": None,
+    "inside_value_slope": 0.0,            # Eq. 3: flat inside a box
+    "inside_progress": 0.0,
+    "observe_waypoints": False,           # the policy sees the env's observation only
+    "expansion": True,                    # Eq. 4
+    "expansion_window": 25,
+    "expansion_min_success": 0.05,
+    "expansion_sigma_step": 0.001,
+    "expansion_sigma_unit": "absolute",
+    "demo_starts": 0.0,
+    "noise_color": 0.0,
+    "target_entropy": None,
+    "batch_size": 2048,                   # Fig. 3's caption
+    "tau": 0.005,                         # SB3's SAC default (the paper gives none)
+    "learning_starts": 100,               # SB3's SAC default (the paper gives none)
+    "task_defaults": False,               # one general reward: no task settings
+}
+"""The paper's method, every constant from its text (§III-C to §III-E, Alg. 1, Fig. 3)."""
+
+PRESETS: dict[str, Preset] = {
+    "wayex": Preset(name="wayex", description="the project's recipe: the library's defaults and the task's own settings"),
+    "paper": Preset(name="paper", description="the paper's method exactly as written (Eq. 2-4, Alg. 1, batch 2048)",
+                    settings=PAPER_SETTINGS),
+}
+"""Every preset by name; ``wayex`` is the default."""
+
+
+def get_preset(name: str) -> Preset:
+    """The preset called ``name``.
+
+    >>> get_preset("paper").settings["batch_size"]
+    2048
+
+    :param name: ``wayex`` or ``paper``.
+    :raises ValueError: for another name, listing the presets.
+    """
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown preset {name!r}; the presets are {', '.join(PRESETS)}") from None
+
+
+def setting_sources(config: TrainConfig) -> dict[str, str]:
+    """Where each resolved setting of ``config`` came from: ``given`` (the command line, or the
+    caller's ``given``), ``task <id>`` (the task's own settings), ``preset <name>`` or ``default``
+    (the library's, which the wayex preset keeps).
+
+    >>> from wayex.training import TrainConfig
+    >>> sources = setting_sources(TrainConfig(preset="paper", seed=3, given=("seed",)))
+    >>> sources["seed"], sources["batch_size"], sources["learning_rate"]
+    ('given', 'preset paper', 'default')
+
+    :param config: a resolved run configuration.
+    """
+    from dataclasses import fields
+
+    from wayex.errors import TaskError
+    from wayex.tasks import get_task
+
+    preset = get_preset(config.preset).settings
+    try:
+        task_settings = get_task(config.task).spec.train_defaults if config.task_defaults else {}
+    except TaskError:
+        task_settings = {}
+    sources: dict[str, str] = {}
+    for f in fields(config):
+        if f.name in ("given", "extra"):
+            continue
+        value = getattr(config, f.name)
+        if f.name in config.given:
+            sources[f.name] = "given"
+        elif f.name in task_settings and task_settings[f.name] == value:
+            sources[f.name] = f"task {config.task}"
+        elif f.name in preset and preset[f.name] == value:
+            sources[f.name] = f"preset {config.preset}"
+        else:
+            sources[f.name] = "default"
+    return sources
