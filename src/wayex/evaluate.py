@@ -201,31 +201,12 @@ def read_sigma(path: Path, *, fix: str) -> float:
     return float(sigma)
 
 
-def evaluate_run(
-    run_dir: str | Path, *, episodes: int = 20, seed: int = 12345, deterministic: bool = False, best: bool = False,
-) -> dict[str, Any]:
-    """Success rate of a trained policy from three placements; writes ``eval_<...>.json`` in the run folder.
+def _checked_run(folder: Path, *, best: bool) -> tuple[TrainConfig, Any, Any, Any, float, Path]:
+    """Check every file of a run folder, then load it: config, model, demo, rewarder, trained sigma, model file.
 
-    Placements: ``demo`` (the demonstration's start and goal, sigma 0), ``trained_sigma`` (the
-    demo's placement with the noise knowledge expansion had reached: at the end of the run, or
-    with ``best`` at the best evaluation, ``best.json``'s ``sigma``) and ``full_distribution`` (the
-    task's own random start/goal distribution). Each reports, besides the success rate, how far
-    along the demo its episodes got (``best_waypoint``, ``mean_best_waypoint``), measured with the
-    run's own waypoint boxes.
-
-    Every file of the run folder is checked before the model is loaded: a damaged, truncated or
-    hand-edited one is refused with a one-line :class:`~wayex.errors.RunFileError` that names it.
-
-    :param run_dir: a folder written by ``wayex train``.
-    :param episodes: episodes per placement.
-    :param seed: placement seed of the first episode.
-    :param deterministic: use the mean action.
-    :param best: evaluate the best policy the run's evaluations saw (``best_model.zip``), not the last.
-    :raises RunFolderError: if the folder is no finished run, or one of its files cannot be used.
+    :param folder: a folder written by ``wayex train``.
+    :param best: load the best policy (``best_model.zip``) and its sigma (``best.json``).
     """
-    if episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {episodes}")
-    folder = Path(run_dir)
     model_file = folder / (BEST_MODEL_FILE if best else MODEL_FILE)
     if (folder / CONFIG_FILE).is_file():  # a missing file is load_run's to report, as a folder that is no run
         config = read_config(folder / CONFIG_FILE)
@@ -251,6 +232,35 @@ def evaluate_run(
             f"settings, or {_AGAIN}"
         ) from None
     rewarder = run_rewarder(folder, config, demo, best=best)
+    return config, model, demo, rewarder, sigma, model_file
+
+
+def evaluate_run(
+    run_dir: str | Path, *, episodes: int = 20, seed: int = 12345, deterministic: bool = False, best: bool = False,
+) -> dict[str, Any]:
+    """Success rate of a trained policy from three placements; writes ``eval_<...>.json`` in the run folder.
+
+    Placements: ``demo`` (the demonstration's start and goal, sigma 0), ``trained_sigma`` (the
+    demo's placement with the noise knowledge expansion had reached: at the end of the run, or
+    with ``best`` at the best evaluation, ``best.json``'s ``sigma``) and ``full_distribution`` (the
+    task's own random start/goal distribution). Each reports, besides the success rate, how far
+    along the demo its episodes got (``best_waypoint``, ``mean_best_waypoint``), measured with the
+    run's own waypoint boxes.
+
+    Every file of the run folder is checked before the model is loaded: a damaged, truncated or
+    hand-edited one is refused with a one-line :class:`~wayex.errors.RunFileError` that names it.
+
+    :param run_dir: a folder written by ``wayex train``.
+    :param episodes: episodes per placement.
+    :param seed: placement seed of the first episode.
+    :param deterministic: use the mean action.
+    :param best: evaluate the best policy the run's evaluations saw (``best_model.zip``), not the last.
+    :raises RunFolderError: if the folder is no finished run, or one of its files cannot be used.
+    """
+    if episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {episodes}")
+    folder = Path(run_dir)
+    config, model, demo, rewarder, sigma, model_file = _checked_run(folder, best=best)
     env = get_task(config.task).make_env(seed=seed)
     try:
         check_observations(model, model_file, config, rewarder, env)
@@ -269,3 +279,35 @@ def evaluate_run(
               "placements": placements}
     write_json_atomic(path, report)
     return {**report, "path": str(path)}
+
+
+def map_run(
+    run_dir: str | Path, *, grid: int = 6, episodes: int = 4, seed: int = 12345, deterministic: bool = False,
+    best: bool = False,
+) -> dict[str, Any]:
+    """The success map of a trained policy (:mod:`wayex.success_map`): ``map_<x>_<y>_g<grid>_n<episodes>[...].csv``
+    and ``.png`` in the run folder.
+
+    :param run_dir: a folder written by ``wayex train``.
+    :param grid: points per axis over the two widest placement entries.
+    :param episodes: episodes per point.
+    :param seed: seed of each point's first episode.
+    :param deterministic: use the mean action.
+    :param best: map the best policy (``best_model.zip``), not the last.
+    :return: the map's names, mean success and the two files' paths.
+    """
+    from wayex.success_map import success_map, write_success_map
+
+    folder = Path(run_dir)
+    config, model, demo, rewarder, _, model_file = _checked_run(folder, best=best)
+    env = get_task(config.task).make_env(seed=seed)
+    try:
+        check_observations(model, model_file, config, rewarder, env)
+        result = success_map(model, env, demo_placement=demo.placement, grid=grid, episodes=episodes, seed=seed,
+                             deterministic=deterministic)
+    finally:
+        env.close()
+    stem = folder / (f"map_{result.names[0]}_{result.names[1]}_g{grid}_n{episodes}"
+                     f"{'_det' if deterministic else ''}{'_best' if best else ''}")
+    csv_path, png_path = write_success_map(result, stem, title=f"{folder.name}{' (best)' if best else ''}")
+    return {"names": list(result.names), "mean_success": result.mean_success, "csv": str(csv_path), "png": str(png_path)}
