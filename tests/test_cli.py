@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -188,3 +189,56 @@ def test_tasks_lists_failed_and_unmeasured_experts_as_such(tmp_path, monkeypatch
     assert "scripted demo success: 0.20 over 50 episodes (measured 2025-01-01) - FAILED (below 0.50)" in _task_block(out, "door-open")
     assert "scripted demo: FAILED, the expert raised (RuntimeError: boom)" in _task_block(out, "assembly")
     assert "not measured (run `python benchmarks/expert_success.py`)" in _task_block(out, "peg-insert-side")
+
+
+def test_demo_record_into_an_existing_folder_is_a_one_line_error(tmp_path):
+    result = wayex("demo", "record", "door-open", "--out", str(tmp_path))
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert f"'{tmp_path}' is a folder, not a file" in result.stderr and str(tmp_path / "demo.npz") in result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_demo_with_renamed_feature_columns_is_refused_before_training(tmp_path, demo_file):
+    from wayex.demo import load_demos, save_demos
+
+    (demo, _) = load_demos(demo_file)
+    renamed = tmp_path / "renamed.npz"
+    names = tuple(reversed(demo.feature_names))  # the same names, the same count, the columns mislabelled
+    save_demos(renamed, [dataclasses.replace(demo, feature_names=names)])
+    out = tmp_path / "r"
+    # a few seconds of training where the check is missing, so that the test fails fast there
+    result = wayex("train", "door-open", "--demo", str(renamed), "--steps", "200", "--learning-starts", "100",
+                   "--eval-freq", "200", "--eval-episodes", "1", "--eval-full-episodes", "1", "--batch-size", "32",
+                   "--net-arch", "32", "32", "--no-progress", "--out", str(out))
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert "feature column 0 is named 'gripper_opening' where task 'door-open' has 'hand_minus_handle_x'" in result.stderr
+    assert not out.exists()
+
+
+def _raw_demo(tmp_path, demo_file, name, **overrides):
+    with np.load(demo_file) as data:
+        arrays = {key: data[key] for key in data.files}
+    arrays.update(overrides)
+    path = tmp_path / name
+    np.savez(path, **arrays)
+    return path
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda tmp, demo: _raw_demo(tmp, demo, "strings.npz", states=np.zeros((1, 7)).astype(str)), "states must hold numbers"),
+        (lambda tmp, demo: _raw_demo(tmp, demo, "lengths.npz", lengths=np.array([80.0, 80.0])), "lengths must hold whole numbers"),
+        (lambda tmp, demo: _raw_demo(tmp, demo, "huge.npz", placements=np.full((2, 3), 1e200)), "placements hold 1e+200"),
+        (lambda tmp, demo: (tmp / "text.npz").write_text("nope") and tmp / "text.npz", "wayex demo record TASK --out FILE"),
+    ],
+    ids=["string-states", "float-lengths", "huge-placement", "not-an-npz"],
+)
+def test_malformed_demo_files_give_one_line_errors(tmp_path, demo_file, make, message):
+    path = make(tmp_path, demo_file)
+    result = wayex("demo", "info", str(path))
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert message in result.stderr and str(path) in result.stderr and "allow_pickle" not in result.stderr

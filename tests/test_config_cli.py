@@ -73,7 +73,7 @@ def test_an_option_given_at_the_librarys_default_beats_the_tasks_own_setting(mon
     assert [c.inside_progress for c in configs[:2]] == [0.0, 1.0]
     assert [(c.demo_starts, c.steps) for c in configs[2:4]] == [(0.0, 100_000), (0.5, 150_000)]
     assert (configs[1].target_entropy, configs[4].target_entropy) == (0.0, None)
-    assert configs[0].given == ("inside_progress",) and configs[1].given == ()
+    assert configs[0].given == ("inside_progress", "task") and configs[1].given == ("task",)  # the task is always given
 
 
 def test_resume_refuses_any_setting_given_even_at_its_default(tmp_path, capsys):
@@ -83,3 +83,25 @@ def test_resume_refuses_any_setting_given_even_at_its_default(tmp_path, capsys):
     write_yaml_atomic(tmp_path / "config.yaml", TrainConfig(seed=3).to_dict())
     assert main(["train", "--resume", str(tmp_path), "--seed", "0", "--batch-size", "256"]) == 2
     assert "drop --seed, --batch-size" in capsys.readouterr().err
+
+
+def test_help_config_prints_every_setting_with_its_source_and_writes_nothing(tmp_path, monkeypatch, capsys):
+    from wayex.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["train", "peg-insert-side", "--preset", "paper", "--batch-size", "512", "--help-config"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("peg-insert-side__paper-wayex-paper__s0")
+    table = {line.split()[0]: line.split()[-1] for line in lines[1:]}
+    assert set(table) == set(TrainConfig.__dataclass_fields__) - {"given", "extra"}
+    assert table["batch_size"] == "given" and table["task"] == "given"
+    assert table["threshold_growth"] == "paper" and table["learning_rate"] == "default"  # "preset paper"
+    assert list(tmp_path.iterdir()) == []  # no run folder, no demo
+
+
+def test_help_config_names_the_task_s_own_settings_under_the_wayex_preset(capsys):
+    from wayex.cli import main
+
+    assert main(["train", "peg-insert-side", "--help-config"]) == 0
+    line = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("target_entropy"))
+    assert line.split()[1] == "0" and line.endswith("task peg-insert-side")

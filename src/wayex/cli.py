@@ -13,9 +13,10 @@ from wayex.training.config import TrainConfig
 
 
 def _cmd_demo_record(args: argparse.Namespace) -> int:
-    from wayex.demo import save_demos
+    from wayex.demo import check_demo_destination, save_demos
     from wayex.experts import record_demos
 
+    check_demo_destination(args.out)  # before the recording, which takes seconds to minutes
     demos = record_demos(args.task, episodes=args.episodes, seed=args.seed)
     save_demos(args.out, demos)
     lengths = [d.num_states for d in demos]
@@ -47,8 +48,9 @@ def _cmd_demo_info(args: argparse.Namespace) -> int:
 
 def _cmd_demo_import(args: argparse.Namespace) -> int:
     from wayex.datasets import import_minari
-    from wayex.demo import save_demos
+    from wayex.demo import check_demo_destination, save_demos
 
+    check_demo_destination(args.out)
     demos = import_minari(args.dataset_id, task=args.task, episodes=args.episodes, successful_only=not args.include_failed)
     save_demos(args.out, demos)
     lengths = [d.num_states for d in demos]
@@ -73,13 +75,20 @@ to N steps): the rest come from the run's config.yaml."""
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from wayex.training import resume_run, train
+    from wayex.training import restart_run, resume_run, train
 
     if args.resume is None:
+        if args.restart:
+            raise WayexError("--restart begins a run folder's run again: give it with --resume RUN_DIR")
         if args.task is None:
             raise WayexError("wayex train needs a task id (see `wayex tasks`), or --resume RUN_DIR to continue a run")
         unset = {name: getattr(TrainConfig, name) for name in RESUME_KEEPS if getattr(args, name) is None}
-        config = dataclass_from_args(TrainConfig, args, **unset)
+        config = dataclass_from_args(TrainConfig, args, given=(*args.given, "task"), **unset)
+        if args.help_config:
+            from wayex.presets import describe_settings
+
+            print(describe_settings(config))
+            return 0
         result = train(config)
     else:
         from wayex.training.run import read_config
@@ -92,7 +101,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
             options = ", ".join("--" + name.replace("_", "-") for name in given)
             raise WayexError(f"--resume continues a run with the settings of its config.yaml; drop {options}")
         # None (the flag not given): as the run was started
-        result = resume_run(args.resume, progress=args.progress, steps=args.steps, keep_checkpoint=args.keep_checkpoint)
+        options = dict(progress=args.progress, steps=args.steps, keep_checkpoint=args.keep_checkpoint)
+        if args.restart:
+            result = restart_run(args.resume, **options)
+            print(f"started over from step 0; the earlier files are in {result.previous_dir}")
+        else:
+            result = resume_run(args.resume, **options)
         if result.already_finished:
             print("the run had already finished: nothing to resume")
         elif result.resumed_from_step is not None:
@@ -104,8 +118,14 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
-    from wayex.evaluate import evaluate_run
+    from wayex.evaluate import evaluate_run, map_run
 
+    if args.map:
+        found = map_run(args.run_dir, grid=args.map_grid, episodes=args.map_episodes, seed=args.seed,
+                        deterministic=args.deterministic, best=args.best)
+        print(f"success over {found['names'][0]} x {found['names'][1]}: mean {found['mean_success']:.2f}")
+        print(f"written: {found['csv']}, {found['png']}")
+        return 0
     report = evaluate_run(args.run_dir, episodes=args.episodes, seed=args.seed, deterministic=args.deterministic,
                           best=args.best)
     for name, result in report["placements"].items():
@@ -194,7 +214,7 @@ def _cmd_methods(args: argparse.Namespace) -> int:
     print()
     for row in rows:
         print(f"{row['method']:11s} {get_method(row['method']).summary}")
-    print("\nwayex runs on --algo sac (default), td3, ddpg or tqc; the baselines on SAC (AWAC: its own actor loss).")
+    print("\nwayex runs on --algo sac (default), td3, ddpg, tqc or crossq; the baselines on SAC (AWAC: its own actor loss).")
     return 0
 
 
@@ -277,6 +297,10 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("task", nargs="?", default=None, help="task id (see `wayex tasks`); optional with --resume")
     train.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
                        help="continue an interrupted run from its last checkpoint, with the settings of its config.yaml")
+    train.add_argument("--restart", action="store_true", help="with --resume: begin the run again from step 0 with its "
+                       "config.yaml, its earlier files moved into RUN_DIR/previous-<n>/ (the way on from a damaged checkpoint)")
+    train.add_argument("--help-config", action="store_true",
+                       help="print every resolved setting of this run and where it came from (given, task, preset, default), then exit")
     add_dataclass_options(train, TrainConfig, skip={"task", "given"}, given="given")
     # RESUME_KEEPS not given: None, so that --resume keeps the run's own setting (and tells a
     # --steps equal to the default from no --steps at all)
@@ -291,6 +315,11 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--best", action="store_true",
                           help="evaluate the best policy the run's evaluations saw (best_model.zip), not the last; "
                                "its trained sigma is that evaluation's (best.json)")
+    evaluate.add_argument("--map", action="store_true",
+                          help="instead, a success map: a grid over the two placement entries that vary most "
+                               "(the others at the demo's), saved as CSV and PNG with the demo's placement marked")
+    evaluate.add_argument("--map-grid", type=int, default=6, help="--map: points per axis")
+    evaluate.add_argument("--map-episodes", type=int, default=4, help="--map: episodes per point")
     evaluate.set_defaults(func=_cmd_eval)
 
     grid = sub.add_parser("gridworld", help="the grid-world toy of Fig. 2: Bellman vs WayEx values")
@@ -322,15 +351,18 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--out", type=Path, default=None, help="PNG to write (default: <path>/success_<x>.png)")
     plot.add_argument("--x", choices=["steps", "epochs"], default="steps", help="env steps, or epochs of 40,000 steps (the paper)")
     plot.add_argument("--band", choices=["std", "sem"], default="std", help="shaded band over seeds: std (the paper) or standard error")
-    plot.add_argument("--metric", choices=["success_demo", "success_sigma", "demo_progress"], default="success_demo",
-                      help="success at the demo's start/goal or at the current sigma, or demo_progress: the fraction "
-                           "of the demo the evaluation episodes reached")
+    plot.add_argument("--metric", choices=["success_demo", "success_sigma", "success_full", "demo_progress"], default="success_demo",
+                      help="success at the demo's start/goal, at the current sigma or on the task's full start/goal "
+                           "distribution (success_full), or demo_progress: the fraction of the demo the evaluation "
+                           "episodes reached")
     plot.set_defaults(func=_cmd_plot)
 
     report = sub.add_parser("report", help="Markdown report of a sweep: figures, final success, steps to 80 %%, IQM")
     report.add_argument("sweep_dir", type=Path, help="a sweep root (or any folder of run folders)")
     report.add_argument("--out", type=Path, default=None, help="the Markdown file (default: <sweep_dir>/report.md)")
-    report.add_argument("--metric", choices=["success_demo", "success_sigma"], default="success_demo")
+    report.add_argument("--metric", choices=["success_demo", "success_sigma", "success_full"], default="success_demo",
+                        help="success at the demo's start/goal, at the current sigma, or on the task's full "
+                             "start/goal distribution (success_full)")
     report.set_defaults(func=_cmd_report)
     return parser
 

@@ -5,12 +5,47 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, BinaryIO
 
 import yaml
+
+TEMP_FILE_PATTERNS = (
+    re.compile(r"\.(?P<target>.+)\.[a-z0-9_]{8}(\.[A-Za-z0-9]+)?\.tmp"),
+    re.compile(r"\.(?P<target>.+)\.partial(\.[A-Za-z0-9]+)?"),
+)
+"""The names of the temporary files wayex writes beside a file: :func:`atomic_path`'s
+``.<name>.<8 random characters>[suffix].tmp``, and the ``.<stem>.partial.zip`` of older model
+saves. A write cut short by a kill leaves one; :func:`remove_temp_files` removes them."""
+
+
+def is_temp_file(name: str) -> bool:
+    """Whether a file name is one of wayex's own temporary names (:data:`TEMP_FILE_PATTERNS`).
+
+    >>> is_temp_file(".curriculum_state.json.k3j_a9x2.tmp"), is_temp_file(".model.partial.zip"), is_temp_file(".notes.tmp")
+    (True, True, False)
+
+    :param name: a file name (no folder).
+    """
+    return any(pattern.fullmatch(name) for pattern in TEMP_FILE_PATTERNS)
+
+
+def remove_temp_files(folder: str | os.PathLike[str]) -> list[Path]:
+    """Delete the temporary files of cut-short writes in ``folder`` (not in its subfolders).
+
+    :param folder: a folder (a missing one holds none).
+    :return: the files removed.
+    """
+    path = Path(folder)
+    removed = []
+    for entry in path.iterdir() if path.is_dir() else ():
+        if is_temp_file(entry.name) and entry.is_file() and not entry.is_symlink():
+            entry.unlink(missing_ok=True)
+            removed.append(entry)
+    return removed
 
 
 @contextlib.contextmanager

@@ -135,3 +135,23 @@ def setting_sources(config: TrainConfig) -> dict[str, str]:
         else:
             sources[f.name] = "default"
     return sources
+
+
+def describe_settings(config: TrainConfig) -> str:
+    """Every resolved setting of ``config``, one per line, with where it came from.
+
+    >>> from wayex.training import TrainConfig
+    >>> text = describe_settings(TrainConfig(preset="paper"))
+    >>> [line for line in text.splitlines() if line.startswith("batch_size")]
+    ['batch_size                 2048                  preset paper']
+
+    :param config: a resolved run configuration.
+    """
+    sources = setting_sources(config)
+    values = config.to_dict()
+    lines = [f"{config.run_name}: {len(sources)} settings (preset {config.preset})"]
+    for name, source in sources.items():
+        value = values[name]
+        shown = "none" if value is None else format(value, "g") if isinstance(value, float) else str(value)
+        lines.append(f"{name:26s} {shown:21s} {source}")
+    return "\n".join(lines)

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -63,3 +67,46 @@ def test_the_sweep_command_says_how_many_cells_run_at_once(tmp_path, monkeypatch
     main(["sweep", str(sweep), "--root", str(tmp_path / "root"), "--engine", "ray", "--address", "auto", "--workers", "3"])
     out = capsys.readouterr().out
     assert "3 at once" not in out and "as many at once as the cluster has CPUs" in out
+
+
+ORPHAN_SWEEP = """
+import os, sys, time
+from pathlib import Path
+from wayex.experiments import local, parse_sweep
+from wayex.experiments.runner import CellOutcome
+
+def wait_for_interrupt(cell):
+    from wayex.training.run import interrupt_requested
+    (cell.run_dir.parent / "cell.pid").write_text(str(os.getpid()))
+    deadline = time.time() + 60
+    while not interrupt_requested() and time.time() < deadline:
+        time.sleep(0.05)
+    (cell.run_dir.parent / "cell.end").write_text("interrupted" if interrupt_requested() else "timed out")
+    return CellOutcome(name=cell.name, status="interrupted")
+
+if __name__ == "__main__":
+    cells = parse_sweep({"name": "orphan", "tasks": ["door-open"], "methods": ["wayex"], "seeds": [0], "steps": 10}).cells(Path(sys.argv[1]))
+    local.run_local(cells, workers=1, runner=wait_for_interrupt)
+"""
+
+
+def test_a_cells_process_is_stopped_when_the_sweeps_process_dies(tmp_path):
+    script = tmp_path / "sweep.py"
+    script.write_text(ORPHAN_SWEEP)
+    sweep = subprocess.Popen([sys.executable, str(script), str(tmp_path)])
+    deadline = time.time() + 120
+    while not (tmp_path / "cell.pid").is_file():
+        assert sweep.poll() is None and time.time() < deadline, "the cell never started"
+        time.sleep(0.05)
+    cell = int((tmp_path / "cell.pid").read_text())
+    sweep.kill()  # SIGKILL: the sweep's process cannot tell its cells anything
+    sweep.wait()
+    try:
+        deadline = time.time() + 20
+        while not (tmp_path / "cell.end").is_file() and time.time() < deadline:
+            time.sleep(0.05)
+        # the kernel's SIGTERM is a Ctrl-C to the cell's run: it checkpoints and ends (its lock goes with it)
+        assert (tmp_path / "cell.end").is_file() and (tmp_path / "cell.end").read_text() == "interrupted"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(cell, signal.SIGKILL)

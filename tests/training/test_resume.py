@@ -306,7 +306,7 @@ def test_a_resumed_run_starts_its_first_episode_at_the_restored_sigma_and_placem
 def test_a_fast_update_sac_run_resumes_and_loads_with_the_fast_update(tmp_path, monkeypatch):
     from wayex.algorithms.sac_loop import CriticTargetSAC
     from wayex.training import load_run
-    import wayex.training.run as run_module
+    import wayex.training.assemble as assemble_module
 
     out = tmp_path / "run"
     config = TrainConfig(out=str(out), method="sac-sparse", fast_update=True, steps=240, seed=0, expansion=False,
@@ -316,8 +316,8 @@ def test_a_fast_update_sac_run_resumes_and_loads_with_the_fast_update(tmp_path, 
         with pytest.raises(KeyboardInterrupt):
             train(config)
     loaded = []
-    original = run_module._load_checkpoint
-    monkeypatch.setattr(run_module, "_load_checkpoint", lambda *a: loaded.append(original(*a)) or loaded[-1])
+    original = assemble_module.load_checkpoint_model
+    monkeypatch.setattr(assemble_module, "load_checkpoint_model", lambda *a: loaded.append(original(*a)) or loaded[-1])
     assert resume_run(out).resumed_from_step == 180
     (model,) = loaded
     assert type(model) is CriticTargetSAC and model.fast_update and model.num_timesteps == 240
@@ -349,9 +349,9 @@ def test_a_double_interrupt_in_the_first_evaluation_writes_a_summary_and_closes_
 
     # a raise anywhere (here: in building the model) closes what was opened too
     closed.clear()
-    import wayex.training.run as run_module
+    import wayex.training.assemble as assemble_module
 
-    monkeypatch.setattr(run_module, "build_model", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("no model")))
+    monkeypatch.setattr(assemble_module, "build_model", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("no model")))
     with pytest.raises(RuntimeError, match="no model"):
         train(TrainConfig(out=str(tmp_path / "other"), demo=str(tmp_path / "demo.npz"), steps=400, seed=0, **TINY))
     assert len(set(closed)) == 1  # the training env: the evaluation env was not made yet
@@ -435,3 +435,157 @@ def test_best_files_from_an_evaluation_the_resume_drops_are_removed(tmp_path):
     dropped = SimpleNamespace(best_row={"timesteps": 400})  # the checkpoint's best is older than the files
     _forget_stale_best(tmp_path, dropped)
     assert dropped.best_row is None and not any(tmp_path.iterdir())  # the next evaluation sets the best anew
+
+
+@pytest.fixture(scope="module")
+def interrupted_run(tmp_path_factory):
+    """A run stopped at step 320 of 400 (as by Ctrl-C), its checkpoint of step 320 in place."""
+    out = tmp_path_factory.mktemp("interrupted") / "run"
+    config = TrainConfig(out=str(out), steps=400, seed=3, checkpoint_freq=0, **TINY)
+    with pytest.MonkeyPatch.context() as patch:
+        _stop_after(patch, 320)
+        with pytest.raises(KeyboardInterrupt):
+            train(config)
+    assert find_checkpoint(out).timesteps == 320
+    return out
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _flip_a_byte(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+DAMAGES = {
+    "manifest.json is missing": lambda c: (c / MANIFEST_FILE).unlink(),
+    "model.zip is missing": lambda c: (c / "model.zip").unlink(),
+    "state.pkl has 10 bytes where the manifest says": lambda c: (c / "state.pkl").write_bytes(b"0123456789"),
+    # the same size: only the checksum tells
+    "replay_buffer.pkl does not match its SHA-256": lambda c: _flip_a_byte(c / BUFFER_FILE),
+}
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("problem", list(DAMAGES))
+def test_a_damaged_checkpoint_is_refused_and_every_file_of_the_run_stays_byte_identical(interrupted_run, tmp_path, capsys, problem):
+    out = tmp_path / "run"
+    shutil.copytree(interrupted_run, out)
+    DAMAGES[problem](out / CHECKPOINT_DIR)
+    before = _files(out)
+    assert main(["train", "--resume", str(out)]) == 2
+    error = capsys.readouterr().err
+    assert problem in error and "--restart" in error and "Traceback" not in error, error
+    assert _files(out) == before
+    with pytest.raises(RunFolderError, match="is damaged"):
+        resume_run(out, steps=600)  # a new budget does not get past it either
+    assert _files(out) == before
+
+
+@pytest.mark.integration
+def test_a_resume_without_a_checkpoint_never_starts_over_the_evaluations_it_has(interrupted_run, tmp_path, capsys):
+    out = tmp_path / "run"
+    shutil.copytree(interrupted_run, out)
+    shutil.rmtree(out / CHECKPOINT_DIR)
+    before = _files(out)
+    assert main(["train", "--resume", str(out)]) == 2
+    error = capsys.readouterr().err
+    assert "no checkpoint" in error and "--restart" in error and "Traceback" not in error, error
+    assert _files(out) == before
+
+
+@pytest.mark.integration
+def test_restart_sets_the_old_run_aside_and_trains_again_from_step_0(interrupted_run, tmp_path, capsys):
+    out = tmp_path / "run"
+    shutil.copytree(interrupted_run, out)
+    (out / CHECKPOINT_DIR / MANIFEST_FILE).unlink()
+    before = _files(out)
+    assert main(["train", "--resume", str(out), "--restart"]) == 0
+    assert "previous-1" in capsys.readouterr().out
+    assert _files(out / "previous-1") == before  # nothing deleted: the old files as they were
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["timesteps"] == 400 and summary["resumed_from_step"] is None and not summary["interrupted"]
+    assert [r["timesteps"] for r in _rows(out)] == [0, 200, 400]
+    assert (out / "config.yaml").read_bytes() == before["config.yaml"] and (out / "demo.npz").read_bytes() == before["demo.npz"]
+    assert main(["train", "door-open", "--restart"]) == 2  # only with --resume
+
+
+@pytest.mark.integration
+def test_stray_temporary_files_of_killed_writes_go_when_the_run_resumes(interrupted_run, tmp_path):
+    out = tmp_path / "run"
+    shutil.copytree(interrupted_run, out)
+    stray = [".curriculum_state.json.k3j_a9x2.json.tmp", ".model.partial.zip", ".evaluations.csv.abcdefgh.tmp"]
+    mine = [".notes.tmp", "notes.tmp", "partial.zip"]  # not wayex's temporary names: left alone
+    for name in stray + mine:
+        (out / name).write_bytes(b"x")
+    assert resume_run(out).resumed_from_step == 320
+    names = {p.name for p in out.iterdir()}
+    assert not names & set(stray) and set(mine) <= names
+
+
+SECOND_SIGTERM = """
+import os, signal, sys
+from wayex.training.callbacks import CheckpointCallback
+from wayex.training.folder import RunFolder
+
+on_rollout_start = CheckpointCallback._on_rollout_start
+def stop_at_320(self):
+    if self.num_timesteps >= 320 and not self.stop_requested:
+        os.kill(os.getpid(), signal.SIGTERM)  # the first: checkpoint and stop
+    on_rollout_start(self)
+CheckpointCallback._on_rollout_start = stop_at_320
+
+write_summary = RunFolder.write_summary
+def second_sigterm(self, summary):
+    os.kill(os.getpid(), signal.SIGTERM)  # the second, during the final saves
+    os.kill(os.getpid(), signal.SIGTERM)  # and a third
+    write_summary(self, summary)
+RunFolder.write_summary = second_sigterm
+
+from wayex.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.integration
+def test_a_second_sigterm_during_the_final_saves_is_deferred_until_they_are_written(tmp_path):
+    out = tmp_path / "run"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-c", SECOND_SIGTERM, "train", "door-open", "--steps", "400", "--out", str(out),
+           "--checkpoint-freq", "0", *TINY_ARGS]
+    done = subprocess.run(cmd, capture_output=True, env=env, timeout=300)
+    error = done.stderr.decode()
+    assert done.returncode == 130, error  # the interrupt's own exit, not SIGTERM's 143
+    assert error.count("writing the run's final files first") == 1 and "--resume" in error, error
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["timesteps"] == 320
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".")]  # no temporary file, no lock left
+    resume_run(out)
+    assert [r["timesteps"] for r in _rows(out)] == [0, 200, 400]
+
+
+def test_a_checkpoint_carries_a_checksum_per_file_and_resume_refuses_one_that_fails_it(tmp_path):
+    from wayex.errors import RunFileError
+    from wayex.training.checkpoint import checkpoint_problem, resume_checkpoint
+
+    write_checkpoint(tmp_path, model=FakeModel(100, b"first"), rewarder=None, state={"a": 1})
+    manifest = json.loads((tmp_path / CHECKPOINT_DIR / MANIFEST_FILE).read_text())
+    assert set(manifest["sha256"]) == set(manifest["files"]) == {"model.zip", BUFFER_FILE, "state.pkl"}
+    assert resume_checkpoint(tmp_path).timesteps == 100
+
+    (tmp_path / CHECKPOINT_DIR / "model.zip").write_bytes(b"FIRST")  # same size, other bytes
+    assert checkpoint_problem(tmp_path / CHECKPOINT_DIR, checksums=False) is None  # sizes alone do not tell
+    assert find_checkpoint(tmp_path) is None
+    with pytest.raises(RunFileError, match="model.zip does not match its SHA-256.*--restart"):
+        resume_checkpoint(tmp_path)
+    assert (tmp_path / CHECKPOINT_DIR / "model.zip").read_bytes() == b"FIRST"  # left as it was
+
+    # a checkpoint of the format before checksums (sizes only) is still resumed
+    write_checkpoint(tmp_path / "old", model=FakeModel(200, b"second"), rewarder=None, state={})
+    old = tmp_path / "old" / CHECKPOINT_DIR / MANIFEST_FILE
+    manifest = json.loads(old.read_text())
+    old.write_text(json.dumps({"format": 1, "timesteps": 200, "files": manifest["files"]}))
+    assert resume_checkpoint(tmp_path / "old").timesteps == 200

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 from collections import deque
 from collections.abc import Callable, Iterator
@@ -47,26 +49,57 @@ def _on_interrupt(signum: int, frame: Any) -> None:
     request_interrupt()
 
 
-def _init_worker() -> None:
-    """In a cell's process, first thing: one torch thread, and Ctrl-C noted rather than raised.
+PR_SET_PDEATHSIG = 1
+"""prctl(2)'s option: the signal this process gets when the thread that started it ends."""
+
+
+def _die_with_parent(parent: int) -> None:
+    """Have the kernel send this process SIGTERM when the sweep's process ends (Linux only).
+
+    A cell's process outliving its sweep (killed with SIGKILL, or crashed) would go on training
+    and hold its run folder's lock, so the sweep run again would find its cells in use. SIGTERM
+    is a Ctrl-C to the run: it checkpoints and ends, and a new sweep resumes it.
+
+    :param parent: the pid of the sweep's process, which started this one.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+        except (OSError, AttributeError):
+            return  # no prctl: the process is only stopped by the sweep's own Ctrl-C
+    if os.getppid() != parent:  # the sweep ended before prctl: nobody is left to send it
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _init_worker(parent: int) -> None:
+    """In a cell's process, first thing: one torch thread, Ctrl-C and SIGTERM noted rather than
+    raised, and SIGTERM when the sweep's process ends.
 
     The process starts with SIGINT blocked (see :func:`_started`); a Ctrl-C that came while it was
     starting is delivered here, once the handler is in place. The run then stops at its first
     checkpoint point (:func:`~wayex.training.run.request_interrupt`), or no run starts at all.
+
+    :param parent: the pid of the sweep's process.
     """
     import torch
 
     torch.set_num_threads(1)
     signal.signal(signal.SIGINT, _on_interrupt)
+    signal.signal(signal.SIGTERM, _on_interrupt)
+    _die_with_parent(parent)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
-def _cell_main(cell: Cell, sender: Connection, runner: Callable[[Cell], CellOutcome]) -> None:
+def _cell_main(cell: Cell, sender: Connection, runner: Callable[[Cell], CellOutcome], parent: int) -> None:
     """A cell's process: run it and send its outcome back (a crash sends nothing)."""
-    _init_worker()
+    _init_worker(parent)
     outcome = runner(cell)
-    sender.send(outcome)
-    sender.close()
+    try:
+        sender.send(outcome)
+        sender.close()
+    except OSError:  # the sweep's process is gone (the run stopped on its SIGTERM): nobody to tell
+        pass
 
 
 @contextlib.contextmanager
@@ -91,7 +124,7 @@ class _Running:
 
 def _started(context: Any, cell: Cell, runner: Callable[[Cell], CellOutcome]) -> _Running:
     receiver, sender = context.Pipe(duplex=False)
-    process = context.Process(target=_cell_main, args=(cell, sender, runner), name=f"wayex-cell-{cell.name}")
+    process = context.Process(target=_cell_main, args=(cell, sender, runner, os.getpid()), name=f"wayex-cell-{cell.name}")
     # the child inherits the blocked signal: a Ctrl-C during its start waits for _init_worker's handler
     with _sigint_blocked():
         process.start()

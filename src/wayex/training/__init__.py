@@ -1,6 +1,6 @@
 """One training run, from config to run folder."""
 
 from wayex.training.config import TrainConfig
-from wayex.training.run import RunResult, load_run, resume_run, steps_to_success, train
+from wayex.training.run import RunResult, load_run, restart_run, resume_run, steps_to_success, train
 
-__all__ = ["RunResult", "TrainConfig", "load_run", "resume_run", "steps_to_success", "train"]
+__all__ = ["RunResult", "TrainConfig", "load_run", "restart_run", "resume_run", "steps_to_success", "train"]

@@ -1,4 +1,5 @@
-"""SB3 callbacks of a training run: evaluation, progress bar, waypoint logging."""
+"""SB3 callbacks of a training run: evaluation, progress bar, waypoint logging (and, from
+:mod:`wayex.training.learn`, the checkpoints)."""
 
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from wayex.io import write_text_atomic
 from wayex.reward import WaypointRewarder
 from wayex.tasks.base import TaskEnv
 from wayex.training.evaluation import evaluate
+from wayex.training.learn import CheckpointCallback  # with the others, where callers import it from
 from wayex.training.plots import plot_learning_curve
 
 EVAL_COLUMNS = (
@@ -86,6 +88,10 @@ class EvaluationCallback(BaseCallback):
     :param full_episodes: episodes from the task's full start/goal distribution per evaluation
         (``success_full``; 0: none), from :data:`FULL_DISTRIBUTION_SEED` on.
     """
+
+    state_key = "evaluation"
+    """Its key in a checkpoint's ``state.pkl`` (see :class:`~wayex.training.curricula.Stateful`)."""
+    state_file: str | None = None
 
     def __init__(
         self,
@@ -246,6 +252,10 @@ class ProgressCallback(BaseCallback):
     :param demo_starts: the demo-start curriculum, or None.
     """
 
+    state_key = "progress"
+    """Its key in a checkpoint's ``state.pkl`` (see :class:`~wayex.training.curricula.Stateful`)."""
+    state_file: str | None = None
+
     def __init__(self, total_steps: int, schedule: SigmaSchedule | None, enabled: bool = True, demo_starts: DemoStartSchedule | None = None) -> None:
         super().__init__()
         self.total_steps = total_steps
@@ -352,53 +362,4 @@ class WaypointLoggingCallback(BaseCallback):
         return True
 
 
-class CheckpointCallback(BaseCallback):
-    """Writes resumable checkpoints, and stops training cleanly when asked to (Ctrl-C, SIGTERM).
-
-    Checkpoints are written at the start of an SB3 rollout, the one point of the loop where the
-    model, its replay buffer and its step count agree: every transition of the steps counted is
-    stored and trained on. (SB3 calls ``on_step`` after the env step but before the transition is
-    stored, so a checkpoint there would lose the step's transition.)
-
-    :param save: writes one checkpoint of the run.
-    :param every: env steps between checkpoints; None: after every evaluation of ``evaluation``;
-        0: only when training is stopped.
-    :param evaluation: the run's evaluation callback (for ``every=None``).
-    """
-
-    def __init__(self, *, save: Callable[[], None], every: int | None, evaluation: EvaluationCallback) -> None:
-        super().__init__()
-        self.save = save
-        self.every = every
-        self.evaluation = evaluation
-        self.last_saved = -1
-        self.stop_requested = False
-        self.stopped_at: int | None = None
-
-    def request_stop(self) -> None:
-        """Save a checkpoint at the next consistent point, then end ``learn()`` (a signal handler calls it)."""
-        self.stop_requested = True
-
-    def _on_training_start(self) -> None:
-        self.last_saved = self.num_timesteps  # a resumed run starts from a checkpoint of this step
-
-    def _due(self) -> bool:
-        if self.num_timesteps <= self.last_saved:
-            return False
-        if self.every is None:
-            return self.evaluation.last_eval_step > self.last_saved
-        return self.every > 0 and self.num_timesteps - self.last_saved >= self.every
-
-    def _on_rollout_start(self) -> None:
-        if self.stop_requested:
-            if self.num_timesteps != self.last_saved:  # else the checkpoint of this step exists (or step 0: nothing to keep)
-                self.save()
-                self.last_saved = self.num_timesteps
-            self.stopped_at = self.num_timesteps
-            self.evaluation.final_evaluation = False  # the run resumes from here: its rows end at the checkpoint
-        elif self._due():
-            self.save()
-            self.last_saved = self.num_timesteps
-
-    def _on_step(self) -> bool:
-        return self.stopped_at is None
+__all__ = ["CheckpointCallback", "EvaluationCallback", "ProgressCallback", "WaypointLoggingCallback", "evaluation_rank"]

@@ -8,7 +8,7 @@ A checkpoint is the folder ``<run>/checkpoint/``:
 ``rewarder_state.npz``     the waypoint thresholds, miss and growth counters (WayEx only)
 ``curriculum_state.json``  sigma and the open episode window of Eq. 4 (with expansion on)
 ``state.pkl``              RNG states and the callbacks' rows and counters
-``manifest.json``          written last: the step count and every file's size
+``manifest.json``          written last: the step count, every file's size and SHA-256
 =========================  ================================================================
 
 It is assembled in a temporary folder beside it and renamed into place; the previous complete
@@ -18,10 +18,15 @@ never loaded, and no complete checkpoint is deleted before a newer complete one 
 crash at any moment leaves the new checkpoint or the previous one to resume from (a crash between
 the manifest and the rename leaves the new one as a complete partial folder, which
 :func:`recover_partial` puts in place).
+
+No crash leaves ``checkpoint/`` (or, without it, ``checkpoint.old/``) incomplete: one that is, or
+whose files do not match the manifest's checksums, was damaged after it was written, and
+:func:`resume_checkpoint` refuses it, naming what is wrong, before anything is changed.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import pickle
@@ -34,6 +39,7 @@ from typing import Any
 import numpy as np
 import torch as th
 
+from wayex.errors import RunFileError
 from wayex.io import write_bytes_atomic
 
 CHECKPOINT_DIR = "checkpoint"
@@ -45,7 +51,9 @@ BUFFER_FILE = "replay_buffer.pkl"
 REWARDER_FILE = "rewarder_state.npz"
 CURRICULUM_FILE = "curriculum_state.json"
 STATE_FILE = "state.pkl"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""2: the manifest lists each file's SHA-256; a version-1 checkpoint (sizes only) is still read."""
+_REQUIRED = (MODEL_FILE, BUFFER_FILE, STATE_FILE)
 
 
 @dataclass(frozen=True)
@@ -87,9 +95,19 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def _fsync_file(path: Path) -> None:
+def _fsync_file(path: Path) -> str:
+    """fsync a file; return its SHA-256 (read back as it is on disk)."""
     with open(path, "rb+") as handle:
         os.fsync(handle.fileno())
+    return _sha256(path)
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        while chunk := handle.read(1 << 20):
+            digest.update(chunk)
+    return digest.hexdigest()
 
 
 def write_checkpoint(
@@ -97,8 +115,9 @@ def write_checkpoint(
     *,
     model: Any,
     rewarder: Any | None,
-    schedule: Any | None,
     state: dict[str, Any],
+    schedule: Any | None = None,
+    json_files: dict[str, Any] | None = None,
 ) -> Path:
     """Write a complete checkpoint of a run into ``run_dir/checkpoint/``, replacing the previous one.
 
@@ -108,8 +127,9 @@ def write_checkpoint(
     :param run_dir: the run folder.
     :param model: the SB3 model (an off-policy algorithm with a replay buffer).
     :param rewarder: the waypoint rewarder, or None for the methods without one.
-    :param schedule: the knowledge-expansion state, or None with expansion off.
     :param state: RNG and callback state, pickled into ``state.pkl``.
+    :param schedule: the knowledge-expansion state, written as ``curriculum_state.json`` (None: none).
+    :param json_files: more files of JSON data (name -> data), such as a curriculum's state file.
     :return: the checkpoint folder.
     """
     partial = run_dir / f"{PARTIAL_PREFIX}-{os.getpid()}"
@@ -121,15 +141,18 @@ def write_checkpoint(
     if rewarder is not None:
         with open(partial / REWARDER_FILE, "wb") as handle:
             np.savez(handle, **rewarder.state_dict())
+    extra = dict(json_files or {})
     if schedule is not None:
-        (partial / CURRICULUM_FILE).write_text(json.dumps(schedule.state_dict()))
+        extra[CURRICULUM_FILE] = schedule.state_dict()
+    for name, data in extra.items():
+        (partial / name).write_text(json.dumps(data))
     with open(partial / STATE_FILE, "wb") as handle:
         pickle.dump(state, handle, protocol=pickle.HIGHEST_PROTOCOL)
-    files = {}
+    files, checksums = {}, {}
     for path in sorted(partial.iterdir()):
-        _fsync_file(path)
+        checksums[path.name] = _fsync_file(path)
         files[path.name] = path.stat().st_size
-    manifest = {"format": FORMAT_VERSION, "timesteps": int(model.num_timesteps), "files": files}
+    manifest = {"format": FORMAT_VERSION, "timesteps": int(model.num_timesteps), "files": files, "sha256": checksums}
     # the manifest is the last file written: a folder without it is incomplete
     write_bytes_atomic(partial / MANIFEST_FILE, lambda handle: handle.write(json.dumps(manifest, indent=2).encode()))
     _fsync_dir(partial)
@@ -146,7 +169,7 @@ def _install(complete: Path, run_dir: Path) -> Path:
     """
     final, previous = run_dir / CHECKPOINT_DIR, run_dir / PREVIOUS_DIR
     if final.exists():
-        if _read_complete(final) is not None:
+        if _read_complete(final, checksums=False) is not None:
             if previous.exists():
                 shutil.rmtree(previous)  # older than checkpoint/, which is complete
             os.replace(final, previous)  # from here until the next rename, checkpoint.old is the one to load
@@ -159,38 +182,94 @@ def _install(complete: Path, run_dir: Path) -> Path:
     return final
 
 
-def _read_complete(folder: Path) -> Checkpoint | None:
+def checkpoint_problem(folder: Path, *, checksums: bool = True) -> str | None:
+    """What keeps a checkpoint folder from being loaded, in words, or None where it is complete.
+
+    :param folder: a checkpoint folder.
+    :param checksums: also compare every file with its SHA-256 in the manifest (reads them all).
+    """
     try:
         manifest = json.loads((folder / MANIFEST_FILE).read_text())
+    except FileNotFoundError:
+        return f"its {MANIFEST_FILE} is missing"
+    except (OSError, ValueError) as error:
+        return f"its {MANIFEST_FILE} cannot be read ({type(error).__name__})"
+    try:
+        version = int(manifest["format"])
         files = {str(k): int(v) for k, v in manifest["files"].items()}
-        timesteps = int(manifest["timesteps"])
-        if int(manifest["format"]) != FORMAT_VERSION:
-            return None
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        return None
+        int(manifest["timesteps"])
+        sums = {str(k): str(v) for k, v in manifest.get("sha256", {}).items()}
+    except (ValueError, KeyError, TypeError, AttributeError):
+        return f"its {MANIFEST_FILE} is not a wayex checkpoint manifest"
+    if version not in (1, FORMAT_VERSION):
+        return f"it is of checkpoint format {version}, which this wayex does not read (it reads {FORMAT_VERSION} and 1)"
+    missing = [name for name in _REQUIRED if name not in files]
+    if missing:
+        return f"its {MANIFEST_FILE} lists no {', '.join(missing)}"
     for name, size in files.items():
         path = folder / name
-        if not path.is_file() or path.stat().st_size != size:
-            return None
-    if MODEL_FILE not in files or BUFFER_FILE not in files or STATE_FILE not in files:
+        if not path.is_file():
+            return f"its {name} is missing"
+        if path.stat().st_size != size:
+            return f"its {name} has {path.stat().st_size} bytes where the manifest says {size}"
+    if version >= 2:
+        unsummed = sorted(set(files) - set(sums))
+        if unsummed:
+            return f"its {MANIFEST_FILE} gives no SHA-256 for {', '.join(unsummed)}"
+        for name in sorted(files) if checksums else ():
+            if _sha256(folder / name) != sums[name]:
+                return f"its {name} does not match its SHA-256 in the manifest (changed after it was written)"
+    return None
+
+
+def _read_complete(folder: Path, *, checksums: bool = True) -> Checkpoint | None:
+    if checkpoint_problem(folder, checksums=checksums) is not None:
         return None
-    return Checkpoint(path=folder, timesteps=timesteps, files=files)
+    manifest = json.loads((folder / MANIFEST_FILE).read_text())
+    return Checkpoint(path=folder, timesteps=int(manifest["timesteps"]), files={str(k): int(v) for k, v in manifest["files"].items()})
 
 
-def find_checkpoint(run_dir: str | Path) -> Checkpoint | None:
-    """The checkpoint to resume a run from, or None where no complete one exists.
+def find_checkpoint(run_dir: str | Path, *, checksums: bool = True) -> Checkpoint | None:
+    """The newest complete checkpoint of a run folder, or None where none is.
 
-    ``checkpoint/`` is preferred; ``checkpoint.old/`` is used only when a crash left the new
-    one missing or incomplete. Half-written folders (``.checkpoint.partial-*``) are never read.
+    ``checkpoint/`` is preferred; ``checkpoint.old/`` is used only when the new one is missing
+    or incomplete. Half-written folders (``.checkpoint.partial-*``) are never read. A resume
+    goes through :func:`resume_checkpoint`, which refuses a damaged one instead.
 
     :param run_dir: the run folder.
+    :param checksums: compare the files with the manifest's SHA-256 too (else sizes only).
     """
     folder = Path(run_dir)
     for name in (CHECKPOINT_DIR, PREVIOUS_DIR):
-        found = _read_complete(folder / name)
+        found = _read_complete(folder / name, checksums=checksums)
         if found is not None:
             return found
     return None
+
+
+def resume_checkpoint(run_dir: str | Path) -> Checkpoint | None:
+    """The checkpoint a resume continues from, checked whole; None where the run wrote none yet.
+
+    ``checkpoint/`` (or, without it, ``checkpoint.old/``) that is incomplete or fails its
+    checksums is an error, raised before anything in the folder is changed; the partial folders
+    of a killed write are then settled (:func:`recover_partial`).
+
+    :param run_dir: the run folder.
+    :raises RunFileError: naming the damaged checkpoint and what is wrong with it.
+    """
+    folder = Path(run_dir)
+    for name in (CHECKPOINT_DIR, PREVIOUS_DIR):
+        if (folder / name).exists():
+            problem = checkpoint_problem(folder / name)
+            if problem is not None:
+                raise RunFileError(
+                    f"the checkpoint {str(folder / name)!r} is damaged: {problem}; nothing was changed. Put the file back, "
+                    f"or start the run over with `wayex train --resume {folder} --restart` (its files are kept in "
+                    f"{folder}/previous-<n>/)"
+                )
+            break  # checkpoint/ is complete: checkpoint.old/ is older, maybe half-deleted
+    recover_partial(folder)
+    return find_checkpoint(folder, checksums=False)  # checked above, or installed complete by recover_partial
 
 
 def remove_checkpoints(run_dir: Path) -> None:
@@ -215,7 +294,7 @@ def recover_partial(run_dir: Path) -> None:
     partials = [p for p in (run_dir.iterdir() if run_dir.is_dir() else ()) if p.is_dir() and p.name.startswith(PARTIAL_PREFIX)]
     complete = [(found.timesteps, found.path) for found in map(_read_complete, partials) if found is not None]
     newest = max(complete, default=None)
-    current = find_checkpoint(run_dir)
+    current = find_checkpoint(run_dir, checksums=False)
     if newest is not None and (current is None or newest[0] > current.timesteps):
         _install(newest[1], run_dir)
     for path in partials:
@@ -273,3 +352,45 @@ def restore_rng(state: dict[str, Any], *, task_env: Any, model: Any) -> None:
         task_env._np_random = _generator_from(state["env_np_random"])
     if state.get("action_space") is not None:
         model.action_space._np_random = _generator_from(state["action_space"])
+
+
+def save_components(run_dir: Path, *, model: Any, rewarder: Any | None, task_env: Any, parts: list[Any]) -> Path:
+    """Write a checkpoint of a run and its stateful parts (:class:`~wayex.training.curricula.Stateful`).
+
+    Each part's state goes into ``state.pkl`` under its ``state_key``, or into its ``state_file``.
+
+    :param run_dir: the run folder.
+    :param model: the SB3 model.
+    :param rewarder: the waypoint rewarder, or None.
+    :param task_env: the unwrapped training task env (its generators).
+    :param parts: the run's stateful parts.
+    :return: the checkpoint folder.
+    """
+    state: dict[str, Any] = {"rng": capture_rng(task_env=task_env, model=model)}
+    files: dict[str, Any] = {}
+    for part in parts:
+        if part.state_file is not None:
+            files[part.state_file] = part.state_dict()
+        else:
+            state[part.state_key] = part.state_dict()
+    return write_checkpoint(run_dir, model=model, rewarder=rewarder, state=state, json_files=files)
+
+
+def load_components(checkpoint: Checkpoint, *, parts: list[Any], task_env: Any, model: Any) -> None:
+    """Restore the parts :func:`save_components` saved, then the RNGs (last: nothing draws after them).
+
+    A part the checkpoint holds no state of (one written before the part existed) stays as built.
+
+    :param checkpoint: the checkpoint.
+    :param parts: the run's stateful parts.
+    :param task_env: the unwrapped training task env.
+    :param model: the resumed SB3 model.
+    """
+    state = checkpoint.read_state()
+    for part in parts:
+        if part.state_file is not None:
+            if checkpoint.has(part.state_file):
+                part.load_state_dict(json.loads((checkpoint.path / part.state_file).read_text()))
+        elif part.state_key in state:
+            part.load_state_dict(state[part.state_key])
+    restore_rng(state["rng"], task_env=task_env, model=model)

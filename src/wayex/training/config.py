@@ -177,8 +177,8 @@ class TrainConfig:
     """Evaluate the mean action. Off by default: from the demo's fixed start the deterministic policy gives the same episode every time, so its success rate is 0 or 1."""
     device: str = "auto"
     """torch device: auto (CUDA when present), cpu, cuda."""
-    torch_threads: int | None = None
-    """torch intra-op threads (None: torch's default)."""
+    torch_threads: int | None = 1
+    """torch intra-op threads (none: torch's default, one per core). 1 by default: two runs that each take every core slow each other to a few steps/s, and batch-256 updates gain little from more threads (benchmarks/threads.py, docs/design.md)."""
     fast_update: bool = False
     """The optimised SAC update (fused Adam, no wasted critic gradients, logged values kept on the device and read once per train() call; the batches still reach the device by blocking copies): the same losses and parameters to float tolerance (not to the bit: fused Adam rounds differently). The SAC-based methods get the whole of it, the others fused Adam alone; benchmarks/throughput.py times the whole update against the reference one."""
     progress: bool = True
@@ -256,6 +256,8 @@ class TrainConfig:
             raise ConfigError(f"--eval-full-episodes must be >= 0 (0: no full-distribution evaluation), got {self.eval_full_episodes}")
         if self.expansion_sigma_unit not in ("absolute", "range"):
             raise ConfigError(f"--expansion-sigma-unit must be absolute or range, got {self.expansion_sigma_unit!r}")
+        if self.torch_threads is not None and self.torch_threads < 1:
+            raise ConfigError(f"--torch-threads must be >= 1 (or none: torch's default), got {self.torch_threads}")
         if self.checkpoint_freq is not None and self.checkpoint_freq < 0:
             raise ValueError(f"--checkpoint-freq must be >= 0 (0: only on Ctrl-C) or none, got {self.checkpoint_freq}")
         if self.far_bootstrap is None:
