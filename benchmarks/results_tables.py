@@ -419,9 +419,47 @@ def rs_lift() -> list[Row]:
     ]
 
 
+FULL_HEADER = ["configuration", "seed", "steps", "steps to 80 % on the full distribution", "final / best, full distribution",
+               "steps to 80 % at the demo", "final / best at the demo", "final sigma", "wall-clock, min", "files"]
+
+
+def full_distribution_table(rows: list[tuple[str, str, str]]) -> str:
+    """Runs that record ``success_full`` while they train: (configuration, seed, evaluations.csv under docs/results/)."""
+    lines = ["| " + " | ".join(FULL_HEADER) + " |", "|" + "---|" * len(FULL_HEADER)]
+    previous = None
+    for config, seed, path in rows:
+        evaluations = read_evaluations(RESULTS / path)
+        steps = [r["timesteps"] for r in evaluations]
+        cells = []
+        for key, fmt in (("success_full", "{:.2f}"), ("success_demo", "{:.1f}")):  # 20 and 10 episodes
+            values = [r[key] for r in evaluations]
+            reached = next((i for i, x in enumerate(values) if x >= 0.8), None)
+            b = best_index(values)
+            cells.append(k(steps[reached]) if reached is not None else
+                         (f"not reached (best {fmt.format(values[b])} at {k(steps[b])})" if max(values) > 0
+                          else "not reached (no success)"))
+            cells.append(f"{fmt.format(values[-1])} / {fmt.format(values[b])}")
+        folder = path.rsplit("/", 1)[0]
+        lines.append("| " + " | ".join([config if config != previous else "", seed, k(steps[-1]), *cells,
+                                        f"{evaluations[-1]['sigma']:.3g}", f"run: {minutes(evaluations[-1]['wall_time'])}",
+                                        f"[{folder}]({LINK_PREFIX}{folder}/)"]) + " |")
+        previous = config
+    return "\n".join(lines)
+
+
+RANGE_RULE = ("`wayex train door-open --expansion-sigma-unit range --expansion-sigma-step 0.02 --expansion-window 10 "
+              "--expansion-min-success 0.6 --torch-threads 1`")
+
+
+def full_distribution_runs() -> list[tuple[str, str, str]]:
+    return [(RANGE_RULE, str(s), f"door_open_range_s{s}/evaluations.csv") for s in (0, 1)
+            if (RESULTS / f"door_open_range_s{s}" / "evaluations.csv").is_file()]
+
+
 def blocks() -> dict[str, str]:
     """Every table and computed note, by name, in page order."""
     return {
+        "full-distribution": full_distribution_table(full_distribution_runs()),
         "door-open": table(door_open()),
         "door-open-controls": control_table(door_open_controls()),
         "peg-insert-side": table(peg_insert_side()),

@@ -6,10 +6,12 @@ from pathlib import Path
 
 import pytest
 
+from wayex.cli import main
 from wayex.errors import ConfigError
 from wayex.experiments import EPOCH_STEPS, PAPER_TASKS, load_sweep, parse_sweep
 from wayex.experiments.sweep import check_tasks
 from wayex.tasks import task_ids
+from wayex.training.config_file import check_config_types
 
 SWEEPS = Path(__file__).resolve().parents[2] / "sweeps"
 BASE = {"tasks": ["door-open"], "methods": ["wayex", "sac-sparse"], "seeds": [0, 1], "steps": 1000}
@@ -79,7 +81,7 @@ def test_a_method_can_run_on_some_tasks_only():
     ({"methods": [{"method": "wayex", "tasks": ["assembly"]}]}, "not in the sweep's tasks"),
     ({"overrides": {"batch_sise": 64}}, "unknown option 'batch_sise'"),
     ({"overrides": {"seed": 3}}, "'seed' is set by the sweep itself"),
-    ({"overrides": {"gamma": 2.0}}, r"cell door-open / wayex / seed 0: --gamma must be in \(0, 1\)"),
+    ({"overrides": {"gamma": 2.0}}, r"^overrides: gamma must be in \(0, 1\), got 2.0$"),
     ({"demos": 0}, "demos: must be >= 1"),
     ({"smoke": {"budget": 3}}, r"smoke: unknown keys \['budget'\]"),
     ({"tasks": []}, "tasks: give at least one"),
@@ -87,6 +89,70 @@ def test_a_method_can_run_on_some_tasks_only():
 def test_bad_sweeps_are_refused_with_the_key_named(change, message):
     with pytest.raises(ConfigError, match=message):
         parse_sweep({**BASE, **change})
+
+
+def test_an_int_net_arch_is_refused_when_read_naming_the_key():
+    # it used to reach tuple(256) in SweepSpec.cells: a TypeError, a traceback from `wayex sweep`
+    with pytest.raises(ConfigError, match=r"^overrides: net_arch must be a list of whole numbers, got 256$"):
+        parse_sweep({**BASE, "overrides": {"net_arch": 256}})
+
+
+@pytest.mark.parametrize(("value", "message"), [
+    (0, r"^overrides: eval_freq must be >= 1, got 0$"),
+    ("lots", r"^overrides: eval_freq must be a whole number, got the string 'lots'$"),
+])
+def test_a_bad_eval_freq_is_refused_naming_the_key(value, message):
+    # it used to name a cell and TrainConfig's flag (or say only "'<' not supported"), not the sweep key
+    with pytest.raises(ConfigError, match=message):
+        parse_sweep({**BASE, "overrides": {"eval_freq": value}})
+
+
+def test_a_fractional_batch_size_is_refused_when_read_not_when_the_cell_trains():
+    with pytest.raises(ConfigError, match=r"^methods: wayex: batch_size must be a whole number, got 2.5$"):
+        parse_sweep({**BASE, "methods": [{"method": "wayex", "batch_size": 2.5}, "sac-sparse"]})
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"overrides": {"net_arch": [64, "wide"]}}, r"^overrides: net_arch must be a list of whole numbers, got the list"),
+    ({"overrides": {"observe_waypoints": "yes"}}, r"^overrides: observe_waypoints must be true or false or null, got the string 'yes'$"),
+    ({"overrides": {"target": "rewards"}}, r"^overrides: target must be one of 'bound', 'paper', 'reward', got the string 'rewards'$"),
+    ({"overrides": {"learning_rate": "1e-4"}}, r"^overrides: learning_rate must be a number, got the string '1e-4' \(YAML reads"),
+    ({"overrides": {"net_arch": [0, 64]}}, r"^overrides: net_arch needs positive layer sizes"),
+    ({"overrides": {"her_goals": 0}}, r"^overrides: her_goals: got 0; .*her_goals >= 1"),
+    ({"overrides": 5}, r"^overrides: must be a mapping of `wayex train` options, got int$"),
+    ({"overrides": ["eval_freq"]}, r"^overrides: must be a mapping of `wayex train` options, got list$"),
+    ({"overrides": {"given": ["eval_freq"]}}, r"^overrides: 'given' is set by the sweep itself"),
+    ({"methods": [{"method": "sac-sparse", "label": "s", "buffer_size": 0}]}, r"^methods: s: buffer_size must be >= 1, got 0$"),
+    ({"methods": [{"method": "awac", "ent_coef": 0.1}]}, r"^methods: awac: ent_coef and target_entropy apply to SAC"),
+    ({"smoke": {"overrides": {"net_arch": 64}}}, r"^smoke: overrides: net_arch must be a list of whole numbers, got 64$"),
+    ({"smoke": {"overrides": {"eval_freq": 0}}}, r"^smoke: overrides: eval_freq must be >= 1, got 0$"),
+    ({"smoke": {"overrides": {"demo_index": 3}, "demos": 1}, "methods": ["sac-rb"], "demos": 100},
+     r"^smoke: overrides: demo_index 3: .* must be one of the demos 1"),
+])
+def test_any_option_of_the_wrong_type_or_range_is_refused_when_read_naming_the_key(change, message):
+    with pytest.raises(ConfigError, match=message):
+        parse_sweep({**BASE, **change})
+
+
+def test_options_impossible_together_name_the_cell_and_the_keys():
+    with pytest.raises(ConfigError, match=r"^cell door-open / wayex / seed 0 \(overrides: noise_color; methods: wayex: algo\): "
+                                          r"noise_color colors SAC's sampling noise"):
+        parse_sweep({**BASE, "overrides": {"noise_color": 1.0}, "methods": [{"method": "wayex", "algo": "td3"}]})
+
+
+def test_a_number_for_a_text_option_is_its_text_as_on_the_command_line(tmp_path):
+    cell = parse_sweep({**BASE, "methods": ["sac-sparse"], "overrides": {"ent_coef": 0.1}}).cells(tmp_path)[0]
+    assert cell.config.ent_coef == "0.1"
+    check_config_types(cell.config.to_dict(), "config.yaml")  # so the run's config.yaml reads back
+
+
+def test_the_cli_refuses_a_bad_override_in_one_line_before_any_cell_runs(tmp_path, capsys):
+    sweep = tmp_path / "bad.yaml"
+    sweep.write_text("tasks: [door-open]\nmethods: [wayex]\nseeds: [0]\nsteps: 10\noverrides: {net_arch: 256}\n")
+    assert main(["sweep", str(sweep), "--root", str(tmp_path / "root")]) == 2
+    err = capsys.readouterr().err
+    assert err.splitlines() == [f"wayex: error: {sweep}: overrides: net_arch must be a list of whole numbers, got 256"]
+    assert not (tmp_path / "root").exists()
 
 
 def test_a_missing_key_a_missing_file_and_bad_yaml(tmp_path):

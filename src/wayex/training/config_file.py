@@ -107,6 +107,22 @@ def _looks_numeric(text: str) -> bool:
     return True
 
 
+def setting_type_error(key: str, value: Any) -> str | None:
+    """What is wrong with a value read from YAML for the TrainConfig field ``key``, or None if its type fits.
+
+    Shared with the sweep files' ``overrides`` and method options, so that both say it the same way.
+
+    >>> setting_type_error("net_arch", 256), setting_type_error("net_arch", [64, 64])
+    ('net_arch must be a list of whole numbers, got 256', None)
+
+    :param key: a TrainConfig field name.
+    :param value: the value as ``yaml.safe_load`` gives it.
+    :raises KeyError: if ``key`` is not a TrainConfig field (callers refuse unknown keys first, in their own words).
+    """
+    hint = _field_types()[key]
+    return None if _fits(value, hint) else f"{key} must be {_describe(hint)}, got {_shown(value)}"
+
+
 def check_config_types(data: Any, path: str | Path) -> None:
     """Refuse a config.yaml's contents unless each key is a TrainConfig field with a value of its declared type.
 
@@ -125,8 +141,9 @@ def check_config_types(data: Any, path: str | Path) -> None:
             f"wayex version (`wayex train --help` lists them); {_RESTORE}"
         )
     for key, value in data.items():
-        if not _fits(value, declared[key]):
-            raise RunFileError(f"{where!r}: {key} must be {_describe(declared[key])}, got {_shown(value)}; {_RESTORE}")
+        problem = setting_type_error(key, value)
+        if problem is not None:
+            raise RunFileError(f"{where!r}: {problem}; {_RESTORE}")
 
 
 def read_config(path: str | Path) -> TrainConfig:
