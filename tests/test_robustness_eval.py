@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -57,7 +58,27 @@ def _eval_error(folder: Path, capsys: pytest.CaptureFixture[str], *extra: str) -
 def test_a_healthy_run_folder_passes_every_check(run_copy, capsys):
     assert main(["eval", str(run_copy), "--episodes", "1"]) == 0
     assert main(["eval", str(run_copy), "--episodes", "1", "--best"]) == 0
-    assert "written:" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert "written:" in captured.out and "warning" not in captured.err
+    report = json.loads((run_copy / "eval_seed12345_n1.json").read_text())
+    assert report["finished"] is True and report["timesteps"] == 300
+
+
+@pytest.mark.parametrize("summary", [{"interrupted": True, "timesteps": 150}, None], ids=["interrupted", "in-progress"])
+def test_an_unfinished_run_is_evaluated_with_a_warning_and_finished_false(run_copy, capsys, summary):
+    path = run_copy / "summary.json"
+    if summary is None:  # still training (or killed): no summary yet, its files from the last evaluation
+        path.unlink()
+    else:
+        path.write_text(json.dumps({**json.loads(path.read_text()), **summary}))
+    capsys.readouterr()
+    assert main(["eval", str(run_copy), "--episodes", "1"]) == 0
+    err = capsys.readouterr().err.strip()
+    step = 150 if summary else 300
+    assert len(err.splitlines()) == 1 and err.startswith("wayex: warning: "), err
+    assert f"{run_copy}' has not finished: step {step} of 300" in err, err
+    report = json.loads((run_copy / "eval_seed12345_n1.json").read_text())
+    assert report["finished"] is False and report["timesteps"] == step
 
 
 @pytest.mark.parametrize(

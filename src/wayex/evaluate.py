@@ -1,10 +1,11 @@
-"""Evaluate a finished run folder at the demo's start/goal and on the task's full distribution."""
+"""Evaluate a run folder at the demo's start/goal and on the task's full distribution (an unfinished one with a warning)."""
 
 from __future__ import annotations
 
 import json
 import math
 import pickle
+import sys
 import zipfile
 import zlib
 from pathlib import Path
@@ -19,9 +20,10 @@ from wayex.tasks import get_task
 from wayex.training.config import TrainConfig
 from wayex.training.config_file import read_config
 from wayex.training.evaluation import evaluate
+from wayex.training.folder import trained_steps
 from wayex.training.run import (
     BEST_FILE, BEST_MODEL_FILE, BEST_REWARDER_FILE, CONFIG_FILE, CURRICULUM_FILE, DEMO_FILE, MODEL_FILE, REWARDER_FILE,
-    load_run, run_rewarder,
+    is_finished, load_run, run_rewarder,
 )
 
 _AGAIN = "train the run again (`wayex train`), or copy the run folder again from where it came from"
@@ -201,6 +203,23 @@ def read_sigma(path: Path, *, fix: str) -> float:
     return float(sigma)
 
 
+def warn_if_unfinished(folder: Path, config: TrainConfig) -> bool:
+    """Whether a run folder's run finished; where not, a one-line warning on stderr says how far it got.
+
+    A run still training, or interrupted, is evaluated all the same (its policy so far), but its
+    numbers are not those of the run's budget.
+
+    :param folder: the run folder.
+    :param config: its config.
+    """
+    finished = is_finished(folder, config)
+    if not finished:
+        print(f"wayex: warning: {str(folder)!r} has not finished: step {trained_steps(folder)} of {config.steps} "
+              f"(still training, or interrupted: `wayex train --resume {folder}` goes on); evaluating its policy so far",
+              file=sys.stderr, flush=True)
+    return finished
+
+
 def _checked_run(folder: Path, *, best: bool) -> tuple[TrainConfig, Any, Any, Any, float, Path]:
     """Check every file of a run folder, then load it: config, model, demo, rewarder, trained sigma, model file.
 
@@ -245,7 +264,8 @@ def evaluate_run(
     with ``best`` at the best evaluation, ``best.json``'s ``sigma``) and ``full_distribution`` (the
     task's own random start/goal distribution). Each reports, besides the success rate, how far
     along the demo its episodes got (``best_waypoint``, ``mean_best_waypoint``), measured with the
-    run's own waypoint boxes.
+    run's own waypoint boxes. The report records whether the run ``finished`` and the step count
+    (``timesteps``) of its files: an unfinished run is evaluated too, with a warning on stderr.
 
     Every file of the run folder is checked before the model is loaded: a damaged, truncated or
     hand-edited one is refused with a one-line :class:`~wayex.errors.RunFileError` that names it.
@@ -255,12 +275,13 @@ def evaluate_run(
     :param seed: placement seed of the first episode.
     :param deterministic: use the mean action.
     :param best: evaluate the best policy the run's evaluations saw (``best_model.zip``), not the last.
-    :raises RunFolderError: if the folder is no finished run, or one of its files cannot be used.
+    :raises RunFolderError: if the folder holds no trained policy, or one of its files cannot be used.
     """
     if episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
     folder = Path(run_dir)
     config, model, demo, rewarder, sigma, model_file = _checked_run(folder, best=best)
+    finished = warn_if_unfinished(folder, config)
     env = get_task(config.task).make_env(seed=seed)
     try:
         check_observations(model, model_file, config, rewarder, env)
@@ -275,8 +296,8 @@ def evaluate_run(
     finally:
         env.close()
     path = folder / f"eval_seed{seed}_n{episodes}{'_det' if deterministic else ''}{'_best' if best else ''}.json"
-    report = {"run_dir": str(folder), "task": config.task, "deterministic": deterministic, "best": best,
-              "placements": placements}
+    report = {"run_dir": str(folder), "task": config.task, "finished": finished, "timesteps": trained_steps(folder),
+              "deterministic": deterministic, "best": best, "placements": placements}
     write_json_atomic(path, report)
     return {**report, "path": str(path)}
 
@@ -294,12 +315,13 @@ def map_run(
     :param seed: seed of each point's first episode.
     :param deterministic: use the mean action.
     :param best: map the best policy (``best_model.zip``), not the last.
-    :return: the map's names, mean success and the two files' paths.
+    :return: the map's names, mean success, the two files' paths and whether the run ``finished``.
     """
     from wayex.success_map import success_map, write_success_map
 
     folder = Path(run_dir)
     config, model, demo, rewarder, _, model_file = _checked_run(folder, best=best)
+    finished = warn_if_unfinished(folder, config)
     env = get_task(config.task).make_env(seed=seed)
     try:
         check_observations(model, model_file, config, rewarder, env)
@@ -310,4 +332,5 @@ def map_run(
     stem = folder / (f"map_{result.names[0]}_{result.names[1]}_g{grid}_n{episodes}"
                      f"{'_det' if deterministic else ''}{'_best' if best else ''}")
     csv_path, png_path = write_success_map(result, stem, title=f"{folder.name}{' (best)' if best else ''}")
-    return {"names": list(result.names), "mean_success": result.mean_success, "csv": str(csv_path), "png": str(png_path)}
+    return {"names": list(result.names), "mean_success": result.mean_success, "csv": str(csv_path), "png": str(png_path),
+            "finished": finished}

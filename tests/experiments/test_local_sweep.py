@@ -74,7 +74,10 @@ def test_rerunning_skips_finished_cells_resumes_unfinished_ones_and_refuses_chan
     root, _ = swept
     copy = tmp_path / "again"
     shutil.copytree(root, copy)
-    (copy / "door-open__sac-sparse__s0" / "summary.json").unlink()  # as if killed before its first checkpoint
+    killed = copy / "door-open__sac-sparse__s0"  # as if killed before its first checkpoint: evaluated at step 0 only
+    (killed / "summary.json").unlink()
+    evaluations = (killed / "evaluations.csv").read_text().splitlines(keepends=True)
+    (killed / "evaluations.csv").write_text("".join(evaluations[:2]))
     spec = parse_sweep({**SWEEP, "methods": ["wayex", "sac-sparse"]})
     status = {o.name: o.status for o in run_sweep(spec, root=copy, workers=1)}
     assert status == {"door-open__wayex-bound__s0": "skipped", "door-open__sac-sparse__s0": "resumed"}

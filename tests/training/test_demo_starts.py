@@ -92,7 +92,7 @@ def test_demo_starts_are_refused_where_they_cannot_work(tmp_path):
         TrainConfig(demo_starts=0.5, demo_start_step=0)
     with pytest.raises(ConfigError, match="give --demo-starts too"):
         TrainConfig(demo_start_target_entropy=-4.0)
-    with pytest.raises(ConfigError, match="--algo sac or tqc with --ent-coef auto"):
+    with pytest.raises(ConfigError, match="--algo sac, tqc or crossq with --ent-coef auto"):
         TrainConfig(demo_starts=0.5, demo_start_target_entropy=-4.0, ent_coef="0.1")
 
 

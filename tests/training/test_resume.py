@@ -182,6 +182,8 @@ def test_a_run_killed_before_its_first_checkpoint_starts_again_in_its_folder(tmp
     out = tmp_path / "run"
     train(TrainConfig(out=str(out), steps=400, seed=1, **TINY))
     (out / "summary.json").unlink()  # as if killed before any checkpoint (a finished run keeps none)
+    header, first, *_ = (out / "evaluations.csv").read_text().splitlines(keepends=True)
+    (out / "evaluations.csv").write_text(header + first)  # and so before any evaluation past step 0
     assert find_checkpoint(out) is None
     # the run's own demo is the one it starts again with (not one recorded anew from config.demo)
     demo = load_demos(out / "demo.npz")[0]
@@ -589,3 +591,62 @@ def test_a_checkpoint_carries_a_checksum_per_file_and_resume_refuses_one_that_fa
     manifest = json.loads(old.read_text())
     old.write_text(json.dumps({"format": 1, "timesteps": 200, "files": manifest["files"]}))
     assert resume_checkpoint(tmp_path / "old").timesteps == 200
+
+
+def _edit_config(folder: Path, **changes: object) -> None:
+    path = folder / "config.yaml"
+    path.write_text(yaml.safe_dump({**yaml.safe_load(path.read_text()), **changes}, sort_keys=False))
+
+
+@pytest.mark.integration
+def test_a_resume_refuses_a_config_yaml_changed_since_its_checkpoint_naming_the_settings(interrupted_run, tmp_path, capsys):
+    out = tmp_path / "run"
+    shutil.copytree(interrupted_run, out)
+    _edit_config(out, learning_rate=0.001, batch_size=64)
+    before = _files(out)
+    assert main(["train", "--resume", str(out)]) == 2
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1 and "Traceback" not in error, error
+    assert f"{out / 'config.yaml'}' was changed after its checkpoint of step 320" in error, error
+    assert "learning_rate 0.0003 -> 0.001" in error and "batch_size 32 -> 64" in error, error
+    assert "continues a run with the settings it started with" in error and "--restart" in error, error
+    assert _files(out) == before  # refused before anything changed
+    with pytest.raises(RunFolderError, match="batch_size 32 -> 64"):
+        resume_run(out, steps=600)  # a new budget does not get past it either
+
+    # put back; the settings a resume may change (here keep_checkpoint, progress) may differ
+    _edit_config(out, learning_rate=0.0003, batch_size=32, keep_checkpoint=True, progress=False)
+    assert resume_run(out).resumed_from_step == 320
+    assert find_checkpoint(out).timesteps == 400  # keep_checkpoint, as config.yaml now says
+
+
+@pytest.mark.integration
+def test_a_checkpoint_from_before_settings_were_kept_resumes_as_before(interrupted_run, tmp_path):
+    from wayex.training.checkpoint import CONFIG_COPY_FILE
+
+    out = tmp_path / "run"
+    shutil.copytree(interrupted_run, out)
+    manifest_path = out / CHECKPOINT_DIR / MANIFEST_FILE
+    manifest = json.loads(manifest_path.read_text())
+    assert CONFIG_COPY_FILE in manifest["files"]  # a checkpoint keeps the settings it was trained with
+    (out / CHECKPOINT_DIR / CONFIG_COPY_FILE).unlink()  # as an older wayex wrote it: no copy of them
+    for key in ("files", "sha256"):
+        del manifest[key][CONFIG_COPY_FILE]
+    manifest_path.write_text(json.dumps(manifest))
+    _edit_config(out, learning_rate=0.001)  # nothing to compare with: not refused
+    assert resume_run(out).resumed_from_step == 320
+    assert [r["timesteps"] for r in _rows(out)] == [0, 200, 400]
+
+
+@pytest.mark.integration
+def test_a_resume_whose_demo_is_gone_says_to_put_it_back_not_to_record_one(interrupted_run, tmp_path, capsys):
+    out = tmp_path / "run"
+    shutil.copytree(interrupted_run, out)
+    (out / "demo.npz").unlink()
+    before = _files(out)
+    assert main(["train", "--resume", str(out)]) == 2
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1 and "Traceback" not in error, error
+    assert f"{out / 'demo.npz'}' is missing" in error and "the demonstration the run trained from" in error, error
+    assert "put that demo.npz back" in error and "demo record" not in error and "record one" not in error, error
+    assert _files(out) == before

@@ -87,7 +87,8 @@ class Run:
 
     def save_checkpoint(self) -> None:
         """Write a complete checkpoint of the run (between two SB3 rollouts: see :class:`CheckpointCallback`)."""
-        save_components(self.folder.path, model=self.model, rewarder=self.rewarder, task_env=self.task_env, parts=self.parts)
+        save_components(self.folder.path, model=self.model, rewarder=self.rewarder, task_env=self.task_env, parts=self.parts,
+                        config=self.config.to_dict())  # a resume compares config.yaml with it
 
 
 def save_latest(folder: RunFolder, *, model: Any, rewarder: WaypointRewarder | None, curricula: list[Curriculum]) -> None:
@@ -98,12 +99,9 @@ def save_latest(folder: RunFolder, *, model: Any, rewarder: WaypointRewarder | N
     :param rewarder: the waypoint rewarder, or None.
     :param curricula: the run's curricula.
     """
-    folder.save_model(model)
-    if rewarder is not None:
-        folder.save_rewarder(rewarder)
-    for part in curricula:
-        if part.state_file is not None:
-            folder.write_json(part.state_file, part.state_dict())
+    # together: an evaluation's files all come from one state, even where the disk fills up among them
+    files = {part.state_file: part.state_dict() for part in curricula if part.state_file is not None}
+    folder.save_policy(model, rewarder, json_files=files)
 
 
 def resolve_demos(config: TrainConfig) -> tuple[Demonstration, list[Demonstration]]:
@@ -270,11 +268,10 @@ def assemble(
     eval_env.set_sigma_unit(config.expansion_sigma_unit)
 
     def save_best(row: dict[str, float]) -> None:
-        # best.json last: it names the evaluation that the files beside it belong to
-        (folder.path / BEST_FILE).unlink(missing_ok=True)
-        folder.save_model(model, BEST_MODEL_FILE)
-        if rewarder is not None:
-            folder.save_rewarder(rewarder, BEST_REWARDER_FILE)
+        # best.json last: it names the evaluation that the files beside it belong to, so it goes only
+        # once both are written (a full disk in between leaves the earlier best whole, best.json included)
+        folder.save_policy(model, rewarder, model_name=BEST_MODEL_FILE, rewarder_name=BEST_REWARDER_FILE,
+                           before_replace=lambda: (folder.path / BEST_FILE).unlink(missing_ok=True))
         folder.write_json(BEST_FILE, row)
 
     schedule, starts = sigma_schedule(curricula), demo_start_schedule(curricula)

@@ -8,6 +8,7 @@ A checkpoint is the folder ``<run>/checkpoint/``:
 ``rewarder_state.npz``     the waypoint thresholds, miss and growth counters (WayEx only)
 ``curriculum_state.json``  sigma and the open episode window of Eq. 4 (with expansion on)
 ``state.pkl``              RNG states and the callbacks' rows and counters
+``config.json``            the run's settings as it trained (a resume refuses a config.yaml changed since)
 ``manifest.json``          written last: the step count, every file's size and SHA-256
 =========================  ================================================================
 
@@ -30,17 +31,16 @@ import hashlib
 import json
 import os
 import pickle
-import random
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch as th
 
 from wayex.errors import RunFileError
-from wayex.io import write_bytes_atomic
+from wayex.io import write_bytes_atomic, writing
+from wayex.training.rng import capture_rng, restore_rng
 
 CHECKPOINT_DIR = "checkpoint"
 PREVIOUS_DIR = "checkpoint.old"
@@ -51,6 +51,8 @@ BUFFER_FILE = "replay_buffer.pkl"
 REWARDER_FILE = "rewarder_state.npz"
 CURRICULUM_FILE = "curriculum_state.json"
 STATE_FILE = "state.pkl"
+CONFIG_COPY_FILE = "config.json"
+"""The run's resolved config as the checkpoint's state was trained with (absent before resume compared it)."""
 FORMAT_VERSION = 2
 """2: the manifest lists each file's SHA-256; a version-1 checkpoint (sizes only) is still read."""
 _REQUIRED = (MODEL_FILE, BUFFER_FILE, STATE_FILE)
@@ -132,32 +134,51 @@ def write_checkpoint(
     :param json_files: more files of JSON data (name -> data), such as a curriculum's state file.
     :return: the checkpoint folder.
     """
-    partial = run_dir / f"{PARTIAL_PREFIX}-{os.getpid()}"
-    if partial.exists():
-        shutil.rmtree(partial)
-    partial.mkdir(parents=True)
-    model.save(partial / MODEL_FILE)
-    model.save_replay_buffer(partial / BUFFER_FILE)
+    partial, final = run_dir / f"{PARTIAL_PREFIX}-{os.getpid()}", run_dir / CHECKPOINT_DIR
+    with writing(final):
+        if partial.exists():
+            shutil.rmtree(partial)
+        partial.mkdir(parents=True)
+    try:
+        _write_partial(partial, final, model=model, rewarder=rewarder, state=state, schedule=schedule, json_files=json_files)
+    except BaseException:
+        # incomplete (a full disk, a second Ctrl-C): never loadable, and the previous checkpoint is untouched
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
+    with writing(final):
+        return _install(partial, run_dir)
+
+
+def _write_partial(
+    partial: Path, final: Path, *, model: Any, rewarder: Any | None, state: dict[str, Any], schedule: Any | None,
+    json_files: dict[str, Any] | None,
+) -> None:
+    """Write every file of a checkpoint into ``partial``, the manifest last; a failed write names the file in ``final``."""
+    with writing(final / MODEL_FILE):
+        model.save(partial / MODEL_FILE)
+    with writing(final / BUFFER_FILE):
+        model.save_replay_buffer(partial / BUFFER_FILE)
     if rewarder is not None:
-        with open(partial / REWARDER_FILE, "wb") as handle:
+        with writing(final / REWARDER_FILE), open(partial / REWARDER_FILE, "wb") as handle:
             np.savez(handle, **rewarder.state_dict())
     extra = dict(json_files or {})
     if schedule is not None:
         extra[CURRICULUM_FILE] = schedule.state_dict()
     for name, data in extra.items():
-        (partial / name).write_text(json.dumps(data))
-    with open(partial / STATE_FILE, "wb") as handle:
+        with writing(final / name):
+            (partial / name).write_text(json.dumps(data))
+    with writing(final / STATE_FILE), open(partial / STATE_FILE, "wb") as handle:
         pickle.dump(state, handle, protocol=pickle.HIGHEST_PROTOCOL)
     files, checksums = {}, {}
     for path in sorted(partial.iterdir()):
-        checksums[path.name] = _fsync_file(path)
+        with writing(final / path.name):
+            checksums[path.name] = _fsync_file(path)
         files[path.name] = path.stat().st_size
     manifest = {"format": FORMAT_VERSION, "timesteps": int(model.num_timesteps), "files": files, "sha256": checksums}
     # the manifest is the last file written: a folder without it is incomplete
-    write_bytes_atomic(partial / MANIFEST_FILE, lambda handle: handle.write(json.dumps(manifest, indent=2).encode()))
+    with writing(final / MANIFEST_FILE):
+        write_bytes_atomic(partial / MANIFEST_FILE, lambda handle: handle.write(json.dumps(manifest, indent=2).encode()))
     _fsync_dir(partial)
-
-    return _install(partial, run_dir)
 
 
 def _install(complete: Path, run_dir: Path) -> Path:
@@ -302,59 +323,9 @@ def recover_partial(run_dir: Path) -> None:
             shutil.rmtree(path)
 
 
-def _generator_state(generator: Any) -> dict[str, Any] | None:
-    return None if generator is None else generator.bit_generator.state
-
-
-def _generator_from(state: dict[str, Any]) -> np.random.Generator:
-    bit_generator = getattr(np.random, state["bit_generator"])()  # PCG64 for default_rng and Gymnasium
-    bit_generator.state = state
-    return np.random.Generator(bit_generator)
-
-
-def capture_rng(*, task_env: Any, model: Any) -> dict[str, Any]:
-    """The random-number state a resumed run continues from.
-
-    Python's ``random``, NumPy's global generator (SB3's replay sampling, action noise), torch's
-    CPU and CUDA generators (SAC's action sampling, minibatch noise), the training task env's
-    placement generator and Gymnasium ``np_random``, and the model's action-space generator
-    (random actions before ``learning_starts``).
-
-    :param task_env: the unwrapped training :class:`~wayex.tasks.TaskEnv`.
-    :param model: the SB3 model.
-    """
-    return {
-        "python": random.getstate(),
-        "numpy": np.random.get_state(),
-        "torch": th.get_rng_state(),
-        "cuda": th.cuda.get_rng_state_all() if th.cuda.is_available() else None,
-        "placement": _generator_state(getattr(task_env, "_placement_rng", None)),
-        "env_np_random": _generator_state(getattr(task_env, "_np_random", None)),
-        "action_space": _generator_state(getattr(model.action_space, "_np_random", None)),
-    }
-
-
-def restore_rng(state: dict[str, Any], *, task_env: Any, model: Any) -> None:
-    """Put back what :func:`capture_rng` saved.
-
-    :param state: its output.
-    :param task_env: the unwrapped training task env of the resumed run.
-    :param model: the resumed SB3 model.
-    """
-    random.setstate(state["python"])
-    np.random.set_state(state["numpy"])
-    th.set_rng_state(state["torch"])
-    if state.get("cuda") is not None and th.cuda.is_available() and len(state["cuda"]) == th.cuda.device_count():
-        th.cuda.set_rng_state_all(state["cuda"])
-    if state.get("placement") is not None:
-        task_env._placement_rng = _generator_from(state["placement"])
-    if state.get("env_np_random") is not None:
-        task_env._np_random = _generator_from(state["env_np_random"])
-    if state.get("action_space") is not None:
-        model.action_space._np_random = _generator_from(state["action_space"])
-
-
-def save_components(run_dir: Path, *, model: Any, rewarder: Any | None, task_env: Any, parts: list[Any]) -> Path:
+def save_components(
+    run_dir: Path, *, model: Any, rewarder: Any | None, task_env: Any, parts: list[Any], config: dict[str, Any] | None = None,
+) -> Path:
     """Write a checkpoint of a run and its stateful parts (:class:`~wayex.training.curricula.Stateful`).
 
     Each part's state goes into ``state.pkl`` under its ``state_key``, or into its ``state_file``.
@@ -364,10 +335,11 @@ def save_components(run_dir: Path, *, model: Any, rewarder: Any | None, task_env
     :param rewarder: the waypoint rewarder, or None.
     :param task_env: the unwrapped training task env (its generators).
     :param parts: the run's stateful parts.
+    :param config: the run's settings (``TrainConfig.to_dict()``), kept as :data:`CONFIG_COPY_FILE`.
     :return: the checkpoint folder.
     """
     state: dict[str, Any] = {"rng": capture_rng(task_env=task_env, model=model)}
-    files: dict[str, Any] = {}
+    files: dict[str, Any] = {} if config is None else {CONFIG_COPY_FILE: config}
     for part in parts:
         if part.state_file is not None:
             files[part.state_file] = part.state_dict()

@@ -12,13 +12,14 @@ import json
 import os
 import shutil
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from wayex.errors import RunFolderError
-from wayex.io import atomic_path, is_temp_file, remove_temp_files, write_bytes_atomic, write_json_atomic
+from wayex.io import is_temp_file, remove_temp_files, write_files_atomic, write_json_atomic
 from wayex.training.lock import LOCK_FILE, FolderLock, in_use, live_owner
 
 CONFIG_FILE = "config.yaml"
@@ -183,22 +184,29 @@ class RunFolder:
             shutil.rmtree(self.path / TB_DIR)
         remove_checkpoints(self.path)
 
-    def save_model(self, model: Any, name: str = MODEL_FILE) -> None:
-        """Save an SB3 model into the folder atomically.
+    def save_policy(
+        self, model: Any, rewarder: Any | None, *, json_files: dict[str, Any] | None = None, model_name: str = MODEL_FILE,
+        rewarder_name: str = REWARDER_FILE, before_replace: Callable[[], None] | None = None,
+    ) -> None:
+        """Save an SB3 model, its waypoint rewarder's state and JSON files together: all of them, or
+        where one cannot be written (a full disk), none, the files as they were.
 
         :param model: the model.
-        :param name: its file name.
+        :param rewarder: the rewarder, or None (a method without waypoints).
+        :param json_files: JSON files to write with them (name -> data).
+        :param model_name: the model's file name.
+        :param rewarder_name: the rewarder state's file name.
+        :param before_replace: called once every file is written, before the first is renamed into place.
+        :raises WriteError: naming the file, if its disk is full or it may not be written.
         """
-        with atomic_path(self.path / name, suffix=".zip") as tmp:
-            model.save(tmp)
-
-    def save_rewarder(self, rewarder: Any, name: str = REWARDER_FILE) -> None:
-        """Save a waypoint rewarder's state into the folder atomically.
-
-        :param rewarder: the rewarder.
-        :param name: its file name.
-        """
-        write_bytes_atomic(self.path / name, lambda handle: np.savez(handle, **rewarder.state_dict()))
+        writes: list[tuple[Path, str, Callable[[Path], None]]] = [(self.path / model_name, ".zip", model.save)]
+        if rewarder is not None:
+            state = rewarder.state_dict()
+            writes.append((self.path / rewarder_name, ".npz", lambda tmp: _write_npz(tmp, state)))
+        for name, data in (json_files or {}).items():
+            text = json.dumps(data, indent=2) + "\n"
+            writes.append((self.path / name, "", lambda tmp, text=text: tmp.write_text(text, encoding="utf-8")))
+        write_files_atomic(writes, before_replace=before_replace)
 
     def write_json(self, name: str, data: Any) -> None:
         """Write a JSON file into the folder atomically.
@@ -214,6 +222,11 @@ class RunFolder:
         :param summary: the run's summary.
         """
         self.write_json(SUMMARY_FILE, summary)
+
+
+def _write_npz(path: Path, arrays: dict[str, Any]) -> None:
+    with open(path, "wb") as handle:  # a handle: np.savez would add .npz to a temporary name
+        np.savez(handle, **arrays)
 
 
 def _refuse_written(path: Path) -> None:
@@ -276,6 +289,25 @@ def is_finished(run_dir: str | Path, config: Any) -> bool:
     except ValueError:
         return False
     return not summary.get("interrupted", True) and int(summary.get("timesteps", -1)) >= config.steps
+
+
+def trained_steps(run_dir: str | Path) -> int:
+    """The env steps a run folder's latest files come from: ``summary.json``'s (a run that stopped),
+    else its last evaluation's (the model is saved at each), 0 where it has neither.
+
+    :param run_dir: the run folder.
+    """
+    from wayex.training.plots import read_evaluations
+
+    try:
+        return int(read_summary(run_dir)["timesteps"])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    try:
+        rows = read_evaluations(Path(run_dir) / EVALUATIONS_FILE)
+        return max((int(row["timesteps"]) for row in rows), default=0)
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0
 
 
 def restore_rewarder(rewarder: Any, path: Path) -> None:

@@ -10,18 +10,22 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import json
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Literal
 
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from wayex.demo import Demonstration, save_demos
-from wayex.errors import ConfigError, RunFolderError
+from wayex.errors import ConfigError, RunFileError, RunFolderError
 from wayex.methods import FlatObservationPolicy, get_method, training_class, wrap_env
 from wayex.reward import WaypointRewarder
 from wayex.tasks import get_task
 from wayex.training.assemble import Run, assemble, build_rewarder, eval_policy, resolve_demos, run_demos
-from wayex.training.checkpoint import CHECKPOINT_DIR, PREVIOUS_DIR, Checkpoint, resume_checkpoint
+from wayex.training.checkpoint import (
+    CHECKPOINT_DIR, CONFIG_COPY_FILE, PREVIOUS_DIR, Checkpoint, find_checkpoint, resume_checkpoint,
+)
 from wayex.training.config import TrainConfig
 from wayex.training.folder import (
     BEST_FILE, BEST_MODEL_FILE, BEST_REWARDER_FILE, CONFIG_FILE, CURRICULUM_FILE, DEMO_FILE, EVALUATIONS_FILE, MODEL_FILE,
@@ -30,7 +34,7 @@ from wayex.training.folder import (
 )
 from wayex.training.learn import RunResult, interrupt_requested, learn, request_interrupt, steps_to_success
 from wayex.training.plots import read_evaluations
-from wayex.io import write_yaml_atomic
+from wayex.io import WriteError, disk_problem, write_yaml_atomic
 
 __all__ = [
     "BEST_FILE", "BEST_MODEL_FILE", "BEST_REWARDER_FILE", "CONFIG_FILE", "CURRICULUM_FILE", "DEMO_FILE", "EVALUATIONS_FILE",
@@ -55,9 +59,11 @@ def train(config: TrainConfig) -> RunResult:
 
     :param config: the run's configuration.
     :raises RunFolderError: if the folder holds anything, or another run is training into it.
+    :raises WriteError: if a file of the run cannot be written (a full disk), saying what is left to resume from.
     :raises KeyboardInterrupt: after Ctrl-C (or SIGTERM), once a checkpoint is saved.
     """
-    with RunFolder.claim(run_dir_of(config)) as folder:  # a folder that holds anything is refused before it is touched
+    # a folder that holds anything is refused before it is touched
+    with _disk_trouble(run_dir_of(config)), RunFolder.claim(run_dir_of(config)) as folder:
         return _attempt(config, folder, start="new", checkpoint=None, own_demos=False, write_config=True)
 
 
@@ -97,9 +103,11 @@ def resume_run(
     :param keep_checkpoint: keep a checkpoint when the run finishes (None: as the run's config says).
     :raises RunFolderError: if the folder holds no wayex run, another run is training into it, or
         ``steps`` asks for what its checkpoints cannot give.
-    :raises RunFileError: if its checkpoint is damaged.
+    :raises RunFileError: if its checkpoint is damaged, its ``demo.npz`` is gone, or its ``config.yaml``
+        was changed since the checkpoint was written.
+    :raises WriteError: if a file of the run cannot be written (a full disk), saying what is left to resume from.
     """
-    with RunFolder.open(run_dir) as folder:
+    with _disk_trouble(Path(run_dir)), RunFolder.open(run_dir) as folder:
         config = read_config(folder.path)
         changed, write_config = _settings(config, progress=progress, steps=steps, keep_checkpoint=keep_checkpoint)
         if changed.steps == config.steps and is_finished(folder.path, config):
@@ -111,6 +119,9 @@ def resume_run(
                 evaluations=read_evaluations(folder.path / EVALUATIONS_FILE), already_finished=True,
             )
         checkpoint = resume_checkpoint(folder.path)  # a damaged one raises here, before any change
+        if checkpoint is not None:
+            _refuse_without_demo(folder.path)
+            _refuse_changed_settings(folder.path, config, checkpoint)
         if changed.steps != config.steps:
             _check_extension(folder.path, config, changed.steps, checkpoint)
         if checkpoint is None:
@@ -120,6 +131,91 @@ def resume_run(
         # even when it starts again from step 0: config.demo may have changed or been recorded anew since
         own_demos = checkpoint is not None or (folder.path / DEMO_FILE).is_file()
         return _attempt(changed, folder, start="resume", checkpoint=checkpoint, own_demos=own_demos, write_config=write_config)
+
+
+RESUME_MAY_CHANGE = frozenset({"steps", "progress", "keep_checkpoint", "out"})
+"""The settings a resume may find changed: ``--steps``, ``--progress`` and ``--keep-checkpoint`` are
+options of the resume itself, and ``out`` only says where the folder was when it was made."""
+
+
+def _refuse_changed_settings(run_dir: Path, config: TrainConfig, checkpoint: Checkpoint) -> None:
+    """Refuse a resume whose ``config.yaml`` no longer says what the checkpoint was trained with:
+    it would go on with a model, a buffer and thresholds built for other settings, or silently with the old ones.
+
+    :param run_dir: the run folder.
+    :param config: its config.yaml as it is now.
+    :param checkpoint: the checkpoint it would resume from (one written before checkpoints kept
+        their settings is resumed as before).
+    :raises RunFileError: naming every changed setting.
+    """
+    if not checkpoint.has(CONFIG_COPY_FILE):
+        return
+    trained = json.loads((checkpoint.path / CONFIG_COPY_FILE).read_text())
+    now = json.loads(json.dumps(config.to_dict()))  # as the checkpoint holds it: tuples as lists
+    # a setting newer than the checkpoint's wayex is in config.yaml alone: read_config gave it its old value
+    changed = [name for name in trained if name in now and name not in RESUME_MAY_CHANGE and trained[name] != now[name]]
+    if changed:
+        what = ", ".join(f"{name} {json.dumps(trained[name])} -> {json.dumps(now[name])}" for name in changed)
+        raise RunFileError(
+            f"{str(run_dir / CONFIG_FILE)!r} was changed after its checkpoint of step {checkpoint.timesteps} was written "
+            f"({what}), but a resume continues a run with the settings it started with: put "
+            f"{'that setting' if len(changed) == 1 else 'those settings'} back, or train with the new ones from step 0 "
+            f"(`wayex train --resume {run_dir} --restart`, which keeps the old files in previous-<n>/, or a new run)"
+        )
+
+
+def _refuse_without_demo(run_dir: Path) -> None:
+    """Refuse a resume of a run whose ``demo.npz`` is gone: its waypoints, thresholds and replay buffer belong to it.
+
+    :param run_dir: the run folder.
+    :raises RunFileError: saying to put it back.
+    """
+    if not (run_dir / DEMO_FILE).is_file():
+        raise RunFileError(
+            f"{str(run_dir / DEMO_FILE)!r} is missing: a resume goes on learning from the demonstration the run "
+            "trained from, and the checkpoint's waypoint thresholds and replay buffer belong to it; put that "
+            f"{DEMO_FILE} back into the run folder (from a backup or a copy of the folder)"
+        )
+
+
+@contextlib.contextmanager
+def _disk_trouble(run_dir: Path) -> Iterator[None]:
+    """A full disk or a refused permission anywhere in a run: one line that names the file and says
+    what is left of the run and how to go on once the disk has room again.
+
+    :param run_dir: the run folder.
+    """
+    try:
+        yield
+    except OSError as error:
+        if isinstance(error, WriteError):
+            verb, path, problem, fix = "write", error.path, error.problem, error.fix
+        else:  # not one of wayex's own writes (TensorBoard's, say), or a read
+            found = disk_problem(error)
+            if found is None:
+                raise
+            verb, path, (problem, fix) = "read or write", error.filename, found
+        where = repr(str(path)) if path is not None else f"into {str(run_dir)!r}"
+        raise WriteError(f"cannot {verb} {where}: {problem}; {_way_on(run_dir, fix)}", path=path, problem=problem,
+                         fix=fix) from error
+
+
+def _way_on(run_dir: Path, fix: str) -> str:
+    """What is left of a run that could not write a file, and how to go on with it (``fix`` first).
+
+    :param run_dir: the run folder.
+    :param fix: what to do about the disk, in words.
+    """
+    if not (run_dir / CONFIG_FILE).is_file():  # a new run that failed before its first checkpoint removed its files
+        return f"the run kept no files; {fix}, then run the same command again"
+    try:
+        checkpoint = find_checkpoint(run_dir, checksums=False)
+    except OSError:  # unreadable too
+        checkpoint = None
+    resume = f"`wayex train --resume {run_dir}`"
+    if checkpoint is not None:
+        return f"its checkpoint of step {checkpoint.timesteps} is whole: {fix}, then {resume} goes on from it"
+    return f"{fix}, then {resume}"
 
 
 def _refuse_to_forget(run_dir: Path) -> None:
@@ -153,8 +249,9 @@ def restart_run(
     :param steps: a new budget in env steps (None: the run's own).
     :param keep_checkpoint: keep a checkpoint when the run finishes (None: as the run's config says).
     :raises RunFolderError: if the folder holds no wayex run, or another run is training into it.
+    :raises WriteError: if a file of the run cannot be written (a full disk).
     """
-    with RunFolder.open(run_dir) as folder:
+    with _disk_trouble(Path(run_dir)), RunFolder.open(run_dir) as folder:
         config, write_config = _settings(read_config(folder.path), progress=progress, steps=steps, keep_checkpoint=keep_checkpoint)
         folder.remove_temp_files()
         own_demos = (folder.path / DEMO_FILE).is_file()
