@@ -15,20 +15,30 @@ key                     shape             meaning
 ``simulator_states``    (sum T_i+1, S)    optional full simulator states (``--demo-starts``)
 ``meta``                ()                JSON: format version, task id, feature names, source
 ======================  ================  ====================================================
+
+The checks on arrays and on a file's contents live in :mod:`wayex.demo_checks`.
 """
 
 from __future__ import annotations
 
 import json
-import zipfile
-import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from wayex.demo_checks import (  # noqa: F401  (MAX_MAGNITUDE is re-exported)
+    MAX_MAGNITUDE,
+    as_floats,
+    check_finite,
+    feature_mismatch,
+    per_step_array,
+    read_meta,
+    read_npz,
+    stored_numbers,
+)
 from wayex.errors import DemoError, TaskError
 from wayex.io import write_bytes_atomic
 
@@ -37,14 +47,6 @@ if TYPE_CHECKING:
 
 FORMAT_VERSION = 1
 _REQUIRED_KEYS = ("states", "lengths", "placements", "seeds", "successes", "meta")
-MAX_MAGNITUDE = 1e6
-"""The largest absolute value a demonstration's arrays may hold. They are metres, radians, actions
-in [-1, 1] and simulator positions and velocities: a value beyond this is a corrupt or mis-scaled
-array, which would otherwise pass as a demo and swamp every waypoint distance."""
-_HOW_TO_MAKE_ONE = (
-    "make one with `wayex demo record TASK --out FILE`, or from your own states with "
-    "`Demonstration.from_states` and `save_demos` (README, \"Demonstrations from elsewhere\")"
-)
 
 
 def _registered_spec(task_id: str) -> TaskSpec | None:
@@ -55,84 +57,6 @@ def _registered_spec(task_id: str) -> TaskSpec | None:
         return get_task(task_id).spec
     except TaskError:
         return None
-
-
-def _check_finite(name: str, array: np.ndarray | None, where: str) -> None:
-    """Refuse an array that holds NaN, inf, or a value beyond :data:`MAX_MAGNITUDE`.
-
-    :param name: what the array is, for the message (``states``, ``placement``, ...).
-    :param array: a float array, or None (nothing to check).
-    :param where: the demonstration or file, for the message.
-    :raises DemoError: naming the array and the first row at fault.
-    """
-    if array is None:
-        return
-    if not np.all(np.isfinite(array)):
-        bad = int(np.argwhere(~np.isfinite(array))[0][0])
-        raise DemoError(f"{where}: {name} contain NaN or inf (first at row {bad}); re-record or clean the demonstration")
-    too_large = np.abs(array) > MAX_MAGNITUDE
-    if np.any(too_large):
-        at = tuple(int(i) for i in np.argwhere(too_large)[0])
-        raise DemoError(
-            f"{where}: {name} hold {float(array[at]):g} (first at row {at[0]}), beyond the +-{MAX_MAGNITUDE:g} that "
-            "a demonstration's values stay within: the array is corrupt or mis-scaled; re-record or clean the demonstration"
-        )
-
-
-def _feature_mismatch(where: str, task_id: str, have: Sequence[str], want: Sequence[str]) -> str | None:
-    """Why a demonstration's feature columns do not fit a task's features, or None where they do.
-
-    A demo with the right number of columns under other names is as wrong as one with another
-    count: its columns were computed for another feature set (or renamed), and a run trained on it
-    cannot be loaded back, since the run's own demo.npz no longer names the task's features.
-
-    :param where: the demonstration or file, for the message.
-    :param task_id: the task that is to use the demo.
-    :param have: the demonstration's feature names.
-    :param want: the task's feature names.
-    """
-    have, want = tuple(have), tuple(want)
-    if len(have) != len(want):
-        return (
-            f"{where}: task {task_id!r} has {len(want)} features ({', '.join(want)}), the demonstration has "
-            f"{len(have)}: it was recorded with another feature set; record it again with `wayex demo record {task_id}`"
-        )
-    if have != want:
-        column = next(i for i, (a, b) in enumerate(zip(have, want, strict=True)) if a != b)
-        return (
-            f"{where}: feature column {column} is named {have[column]!r} where task {task_id!r} has "
-            f"{want[column]!r} (its features, in order: {', '.join(want)}): the demonstration was recorded with "
-            f"another feature set or its columns were renamed; record it again with `wayex demo record {task_id}`"
-        )
-    return None
-
-
-def _as_floats(name: str, values: Any, where: str) -> np.ndarray:
-    """``values`` as a float64 array.
-
-    :param name: what they are, for the message.
-    :param values: anything array-like.
-    :param where: the demonstration, for the message.
-    :raises DemoError: if they are not numbers (strings, ragged rows, objects).
-    """
-    try:
-        return np.asarray(values, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise DemoError(f"{where}: {name} must be a numeric array: {exc}") from None
-
-
-def _per_step_array(name: str, values: Any, *, rows: int, shape: str, where: str) -> np.ndarray | None:
-    """``values`` as a finite float64 array of ``rows`` rows (one per step or state), or None if it is None.
-
-    :raises DemoError: naming the expected ``shape`` where it is not 2-D with ``rows`` rows, or not finite.
-    """
-    if values is None:
-        return None
-    array = _as_floats(name, values, where)
-    if array.ndim != 2 or array.shape[0] != rows:
-        raise DemoError(f"{where}: {name} must have shape {shape}, got {array.shape}")
-    _check_finite(name, array, where)
-    return array
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -169,25 +93,25 @@ class Demonstration:
 
     def __post_init__(self) -> None:
         where = f"demonstration of {self.task_id!r}"
-        states = _as_floats("states", self.states, where)
+        states = as_floats("states", self.states, where)
         if states.ndim != 2:
             raise DemoError(f"{where}: states must have shape (T+1, K), got rank {states.ndim} with shape {states.shape}")
         if states.shape[0] < 2:
             raise DemoError(f"{where}: a demonstration needs at least 2 states (start and goal), got {states.shape[0]}")
         if len(self.feature_names) != states.shape[1]:
             raise DemoError(f"{where}: {states.shape[1]} feature columns but {len(self.feature_names)} feature names")
-        _check_finite("states", states, where)
+        check_finite("states", states, where)
         object.__setattr__(self, "states", states)
         object.__setattr__(self, "feature_names", tuple(self.feature_names))
         if self.placement is not None:
-            placement = _as_floats("placement", self.placement, where).reshape(-1)
-            _check_finite("placement", placement, where)
+            placement = as_floats("placement", self.placement, where).reshape(-1)
+            check_finite("placement", placement, where)
             object.__setattr__(self, "placement", placement)
         steps = states.shape[0]
         for name, rows, shape in (("actions", steps - 1, f"(T={steps - 1}, A)"),
                                   ("observations", steps, f"(T+1={steps}, O)"),
                                   ("simulator_states", steps, f"(T+1={steps}, S)")):
-            object.__setattr__(self, name, _per_step_array(name, getattr(self, name), rows=rows, shape=shape, where=where))
+            object.__setattr__(self, name, per_step_array(name, getattr(self, name), rows=rows, shape=shape, where=where))
 
     @classmethod
     def from_states(
@@ -283,7 +207,7 @@ class Demonstration:
         """
         if self.task_id != task_id:
             raise DemoError(f"the demonstration is of task {self.task_id!r}, not {task_id!r}: record one with `wayex demo record {task_id}`")
-        problem = _feature_mismatch(f"demonstration of {task_id!r}", task_id, self.feature_names, feature_names)
+        problem = feature_mismatch(f"demonstration of {task_id!r}", task_id, self.feature_names, feature_names)
         if problem is not None:
             raise DemoError(problem)
 
@@ -351,83 +275,6 @@ def save_demos(path: str | Path, demos: Sequence[Demonstration]) -> None:
     write_bytes_atomic(path, lambda handle: np.savez_compressed(handle, **arrays))
 
 
-def _read_npz(file: Path) -> dict[str, np.ndarray]:
-    """Every array of a .npz file, without running any pickled code.
-
-    :param file: an existing file.
-    :raises DemoError: if it is not a .npz archive of plain arrays, or is damaged.
-    """
-    not_a_demo = f"{str(file)!r} is not a wayex demonstration file (.npz)"
-    damaged = f"{str(file)!r} is damaged (an .npz archive cut short or overwritten)"
-    again = "record it again, or copy it again from where it came from"
-    # the handle is ours, so that it is closed on every way out (np.load leaves its own open when the zip is bad)
-    with open(file, "rb") as handle:
-        try:
-            loaded = np.load(handle, allow_pickle=False)
-        except (zipfile.BadZipFile, ValueError, OSError, EOFError):
-            handle.seek(0)
-            if handle.read(4) == b"PK\x03\x04":  # a zip archive's first bytes: an .npz, broken
-                raise DemoError(f"{damaged}; {again}") from None
-            # numpy's own message speaks of allow_pickle, which is no way to get a demo
-            raise DemoError(f"{not_a_demo} (it is not a NumPy .npz archive): {_HOW_TO_MAKE_ONE}") from None
-        if not isinstance(loaded, np.lib.npyio.NpzFile):
-            raise DemoError(f"{not_a_demo} (it holds a single NumPy array, as a .npy file does): {_HOW_TO_MAKE_ONE}")
-        contents: dict[str, np.ndarray] = {}
-        with loaded as data:
-            for key in data.files:
-                try:
-                    contents[key] = data[key]
-                except ValueError:
-                    raise DemoError(
-                        f"{not_a_demo}: its array {key!r} holds Python objects, which a demo never does: {_HOW_TO_MAKE_ONE}"
-                    ) from None
-                except (zipfile.BadZipFile, zlib.error, OSError, EOFError) as exc:
-                    raise DemoError(f"{damaged}: its array {key!r} cannot be read ({exc}); {again}") from None
-    return contents
-
-
-def _numbers(name: str, array: np.ndarray, where: str, *, kinds: str = "iuf", what: str = "numbers") -> np.ndarray:
-    """``array`` if its dtype is one of ``kinds`` (numpy's dtype kinds), refused otherwise.
-
-    :param name: the array's key in the file, for the message.
-    :param array: the array as stored.
-    :param where: the file, for the message.
-    :param kinds: the dtype kinds accepted (``iuf``: integers and floats; ``iu``: integers only).
-    :param what: what the array must hold, for the message.
-    :raises DemoError: naming the array and the dtype it has.
-    """
-    if array.dtype.kind not in kinds:
-        raise DemoError(
-            f"{where}: {name} must hold {what}, but the file stores them as {array.dtype} "
-            f"(e.g. {array.reshape(-1)[:1].tolist()}): it was not written by `wayex demo record`; {_HOW_TO_MAKE_ONE}"
-        )
-    return array
-
-
-def _read_meta(raw: np.ndarray, where: str) -> tuple[str, tuple[str, ...], list[str]]:
-    """The task id, feature names and per-demo sources of a file's ``meta`` entry.
-
-    :param raw: the ``meta`` array (a 0-d string holding JSON).
-    :param where: the file, for the message.
-    :raises DemoError: if it is not the JSON :func:`save_demos` writes.
-    """
-    unreadable = f"{where}: unreadable metadata"
-    try:
-        meta = json.loads(str(raw))
-    except ValueError as exc:
-        raise DemoError(f"{unreadable} (not JSON: {exc}); it was not written by `wayex demo record`") from None
-    if not isinstance(meta, dict):
-        raise DemoError(f"{unreadable} (a JSON {type(meta).__name__}, not an object); it was not written by `wayex demo record`")
-    task, names, sources = meta.get("task_id"), meta.get("feature_names"), meta.get("sources") or []
-    if not isinstance(task, str) or not task:
-        raise DemoError(f"{unreadable}: task_id must be a task id string, got {task!r}")
-    if not isinstance(names, list) or not all(isinstance(name, str) for name in names):
-        raise DemoError(f"{unreadable}: feature_names must be a list of strings, got {names!r}")
-    if not isinstance(sources, list) or not all(isinstance(source, str) for source in sources):
-        raise DemoError(f"{unreadable}: sources must be a list of strings, got {sources!r}")
-    return task, tuple(names), sources
-
-
 def load_demos(path: str | Path, *, task_id: str | None = None, feature_names: Sequence[str] | None = None) -> list[Demonstration]:
     """Read and validate every demonstration in a file.
 
@@ -442,14 +289,14 @@ def load_demos(path: str | Path, *, task_id: str | None = None, feature_names: S
         raise DemoError(f"demonstration file {str(file)!r} does not exist; record one with `wayex demo record TASK --out {file}`")
     if file.is_dir():
         raise DemoError(f"{str(file)!r} is a folder, not a demonstration file (.npz)")
-    contents = _read_npz(file)
+    contents = read_npz(file)
     missing = [key for key in _REQUIRED_KEYS if key not in contents]
     if missing:
         raise DemoError(f"{str(file)!r} lacks the keys {', '.join(missing)}: it was not written by `wayex demo record`")
     where = f"{str(file)!r}"
-    file_task, names, sources = _read_meta(contents["meta"], where)
-    states = _numbers("states", contents["states"], where)
-    lengths = _numbers("lengths", contents["lengths"], where, kinds="iu", what="whole numbers (states per demonstration)")
+    file_task, names, sources = read_meta(contents["meta"], where)
+    states = stored_numbers("states", contents["states"], where)
+    lengths = stored_numbers("lengths", contents["lengths"], where, kinds="iu", what="whole numbers (states per demonstration)")
     if states.ndim != 2:
         raise DemoError(f"{where}: states must have shape (T+1, K), got rank {states.ndim} with shape {states.shape}")
     if lengths.ndim != 1 or lengths.size == 0 or np.any(lengths < 0) or int(lengths.sum()) != states.shape[0]:
@@ -457,7 +304,7 @@ def load_demos(path: str | Path, *, task_id: str | None = None, feature_names: S
     if np.any(lengths < 2):
         raise DemoError(f"{where}: a demonstration needs at least 2 states, one has {int(lengths.min())}")
     states = states.astype(np.float64)
-    _check_finite("states", states, where)
+    check_finite("states", states, where)
     if len(names) != states.shape[1]:
         raise DemoError(f"{where}: {states.shape[1]} feature columns but {len(names)} feature names in its metadata")
     if task_id is not None and file_task != task_id:
@@ -468,13 +315,13 @@ def load_demos(path: str | Path, *, task_id: str | None = None, feature_names: S
             f"the file's states have {states.shape[1]}: it was recorded with another feature set; record it again"
         )
     if feature_names is not None:
-        problem = _feature_mismatch(where, file_task, names, feature_names)
+        problem = feature_mismatch(where, file_task, names, feature_names)
         if problem is not None:
             raise DemoError(problem)
     n = lengths.size
-    placements = _numbers("placements", contents["placements"], where)
-    seeds = _numbers("seeds", contents["seeds"], where, kinds="iu", what="whole numbers (-1: unknown)")
-    successes = _numbers("successes", contents["successes"], where, kinds="biu", what="true/false flags")
+    placements = stored_numbers("placements", contents["placements"], where)
+    seeds = stored_numbers("seeds", contents["seeds"], where, kinds="iu", what="whole numbers (-1: unknown)")
+    successes = stored_numbers("successes", contents["successes"], where, kinds="biu", what="true/false flags")
     if placements.ndim != 2 or placements.shape[0] != n or seeds.shape != (n,) or successes.shape != (n,):
         raise DemoError(f"{where}: per-demonstration arrays do not all have {n} rows")
     if successes.dtype.kind != "b" and not np.all((successes == 0) | (successes == 1)):
@@ -485,7 +332,7 @@ def load_demos(path: str | Path, *, task_id: str | None = None, feature_names: S
     simulator_states = contents.get("simulator_states")
     for key, optional in (("actions", actions), ("observations", observations), ("simulator_states", simulator_states)):
         if optional is not None:
-            _numbers(key, optional, where)
+            stored_numbers(key, optional, where)
     if actions is not None and (actions.ndim != 2 or actions.shape[0] != int((lengths - 1).sum())):
         raise DemoError(f"{where}: actions of shape {actions.shape} do not match the demonstrations' lengths")
     for key, per_state in (("observations", observations), ("simulator_states", simulator_states)):
@@ -494,7 +341,7 @@ def load_demos(path: str | Path, *, task_id: str | None = None, feature_names: S
     # each array is checked whole here, so that a message names the file (a Demonstration names its task only)
     for key, values in (("placements", placements), ("actions", actions), ("observations", observations),
                         ("simulator_states", simulator_states)):
-        _check_finite(key, None if values is None else values.astype(np.float64), where)
+        check_finite(key, None if values is None else values.astype(np.float64), where)
     demos = []
     for i in range(n):
         s, e = state_starts[i], state_starts[i + 1]

@@ -3,13 +3,13 @@
 A method is a recipe: which reward the env pays, which algorithm and replay buffer learn from it,
 whether demonstration transitions are put in the buffer first, and whether the policy is
 pre-trained on them. ``wayex methods`` prints the registry; the paper's Table I is its
-``requires_action_space`` / ``requires_pretraining`` / ``expert_demos`` columns.
+``requires_action_space`` / ``requires_pretraining`` / ``expert_demos`` columns. The keyword
+arguments a method's model is built with live in :mod:`wayex.method_building`.
 """
 
 from __future__ import annotations
 
 import math
-
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -19,17 +19,18 @@ import numpy as np
 
 from wayex.demo import Demonstration
 from wayex.errors import ConfigError
+from wayex.method_building import (  # noqa: F401  (re-exported)
+    CROSSQ_ADAM_BETAS,
+    ENTROPY_ALGORITHMS,
+    algorithm_kwargs,
+    network_architecture,
+    replay_capacity,
+)
 from wayex.tasks.base import TaskSpec
 
 RewardKind = Literal["sparse", "dense", "waypoint"]
 ALGORITHMS = ("sac", "td3", "ddpg", "tqc", "crossq")
 """Off-policy algorithms that carry WayEx (``--algo``)."""
-
-ENTROPY_ALGORITHMS = ("sac", "tqc", "crossq")
-"""The algorithms of :data:`ALGORITHMS` that tune an entropy coefficient (``--ent-coef``, ``--target-entropy``)."""
-
-CROSSQ_ADAM_BETAS = (0.5, 0.999)
-"""CrossQ's Adam betas, which sb3-contrib sets only when the policy is given no ``optimizer_kwargs``."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -270,89 +271,6 @@ def check_task(method: MethodSpec, task: TaskSpec, config: Any) -> None:
                 f"{method.name} relabels finished episodes only: --learning-starts must exceed the episode "
                 f"length of {task.task_id} ({task.episode_length}), got {config.learning_starts}"
             )
-
-
-def replay_capacity(config: Any) -> int:
-    """Rows of a run's replay buffer: ``buffer_size``, but no more than the run's budget needs."""
-    return min(config.buffer_size, config.steps)
-
-
-def network_architecture(config: Any) -> list[int] | dict[str, list[int]]:
-    """The policy's ``net_arch``: ``net_arch`` for actor and critics, unless the critics have their own width.
-
-    A config with a ``critic_net_arch`` (not None) gives the critics those layers and the actor
-    ``net_arch``, as SB3's ``dict(pi=..., qf=...)``; CrossQ's paper trains a [2048, 2048] critic
-    with a [256, 256] actor.
-
-    :param config: the run's :class:`~wayex.training.TrainConfig`.
-    """
-    critic = getattr(config, "critic_net_arch", None)
-    if critic is None:
-        return list(config.net_arch)
-    return {"pi": list(config.net_arch), "qf": list(critic)}
-
-
-def algorithm_kwargs(method: MethodSpec, config: Any, algo: str) -> dict[str, Any]:
-    """Constructor arguments of the method's algorithm from a :class:`~wayex.training.TrainConfig`."""
-    kwargs: dict[str, Any] = dict(
-        learning_rate=config.learning_rate,
-        buffer_size=replay_capacity(config),
-        learning_starts=config.learning_starts,
-        batch_size=config.batch_size,
-        tau=config.tau,
-        gamma=config.gamma,
-        policy_kwargs={"net_arch": network_architecture(config)},
-        seed=config.seed,
-        device=config.device,
-        verbose=0,
-    )
-    if algo == "crossq":
-        # CrossQ has no target networks, so no Polyak coefficient to take
-        del kwargs["tau"]
-    if algo in ENTROPY_ALGORITHMS and not method.pretraining:
-        ent_coef: Any = config.ent_coef
-        if not str(ent_coef).startswith("auto"):
-            ent_coef = float(ent_coef)
-        kwargs["ent_coef"] = ent_coef
-        if config.target_entropy is not None:
-            kwargs["target_entropy"] = float(config.target_entropy)
-    if method.uses_waypoints:
-        kwargs.update(
-            target_mode=config.target,
-            waypoint_warmup_steps=config.waypoint_warmup_steps,
-            far_bootstrap=config.far_bootstrap,
-        )
-    if method.monte_carlo_target:
-        from wayex.algorithms.mcac import MCReturnReplayBuffer
-
-        kwargs.update(replay_buffer_class=MCReturnReplayBuffer, replay_buffer_kwargs={"gamma": config.gamma})
-    if method.pretraining:
-        kwargs.update(awac_lambda=config.awac_lambda, use_mcac=method.monte_carlo_target)
-    if getattr(config, "noise_color", 0.0) > 0:
-        from wayex.tasks.registry import get_task
-
-        kwargs.update(noise_color=config.noise_color, noise_sequence_length=get_task(config.task).spec.episode_length)
-    if getattr(config, "fast_update", False):
-        from wayex.algorithms.fast_update import with_fused_adam
-
-        if algo == "sac" and not method.pretraining:
-            # the shared SAC loop's fast update, fused Adam included (CriticTargetSAC sets it)
-            kwargs["fast_update"] = True
-        else:
-            # the other algorithms have no fast loop: fused Adam is all of theirs
-            policy_kwargs = kwargs["policy_kwargs"]
-            if algo == "crossq":
-                # optimizer_kwargs of any kind replace CrossQ's default betas: keep them
-                policy_kwargs = {**policy_kwargs, "optimizer_kwargs": {"betas": CROSSQ_ADAM_BETAS}}
-            kwargs["policy_kwargs"] = with_fused_adam(policy_kwargs)
-    if method.goal_conditioned:
-        from stable_baselines3 import HerReplayBuffer
-
-        kwargs.update(
-            replay_buffer_class=HerReplayBuffer,
-            replay_buffer_kwargs={"n_sampled_goal": config.her_goals, "goal_selection_strategy": "future"},
-        )
-    return kwargs
 
 
 def build_model(method: MethodSpec, config: Any, env: Any, demos: Sequence[Demonstration], *, tensorboard_log: str | None) -> Any:
