@@ -31,8 +31,8 @@ from pathlib import Path
 from typing import Any
 
 from wayex.errors import ConfigError
+from wayex.experiments.sweep_checks import SET_BY_SWEEP, check_options, refusal
 from wayex.training.config import TrainConfig
-from wayex.training.config_file import setting_type_error
 
 EPOCH_STEPS = 40_000
 """Env steps per epoch, as in the paper (§IV)."""
@@ -40,8 +40,6 @@ PAPER_TASKS = ("door-open", "peg-insert-side", "assembly", "pick-and-place", "rs
 """The six task ids of the paper's experiments, in the order of its figures."""
 SWEEP_KEYS = ("name", "description", "tasks", "methods", "seeds", "demos", "steps", "epochs", "overrides", "smoke")
 SMOKE_KEYS = ("steps", "epochs", "seeds", "tasks", "demos", "overrides")
-SET_BY_SWEEP = frozenset({"task", "method", "seed", "steps", "demos", "out", "extra", "given"})
-"""TrainConfig fields that a sweep sets per cell: not allowed in ``overrides`` or method options."""
 DEFAULT_SMOKE: Mapping[str, Any] = {
     "steps": 1500,
     "overrides": {
@@ -53,7 +51,6 @@ DEFAULT_SMOKE: Mapping[str, Any] = {
 at most on a laptop core; ``learning_starts`` stays above the paper's longest episode (150 steps)
 so that HER, which relabels finished episodes only, can run."""
 _LABEL = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
-_TRAIN_FIELDS = {f.name for f in dataclasses.fields(TrainConfig)}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -75,7 +72,7 @@ class MethodEntry:
     def __post_init__(self) -> None:
         if self.label is not None and not _LABEL.match(self.label):
             raise ConfigError(f"methods: label {self.label!r} must be letters, digits, '.', '_' or '-' (it names folders)")
-        object.__setattr__(self, "options", _check_options(self.options, where=f"methods: {self.label or self.method}"))
+        object.__setattr__(self, "options", check_options(self.options, where=f"methods: {self.label or self.method}"))
         if self.tasks is not None:
             object.__setattr__(self, "tasks", tuple(self.tasks))
 
@@ -148,7 +145,7 @@ class SweepSpec:
             raise ConfigError(f"steps: must be >= 1, got {self.steps}")
         if self.demos < 1:
             raise ConfigError(f"demos: must be >= 1, got {self.demos}")
-        object.__setattr__(self, "overrides", _check_options(self.overrides, where="overrides"))
+        object.__setattr__(self, "overrides", check_options(self.overrides, where="overrides"))
         for entry in self.methods:
             unknown = sorted(set(entry.tasks or ()) - set(self.tasks))
             if unknown:
@@ -157,7 +154,7 @@ class SweepSpec:
         if unknown:
             raise ConfigError(f"smoke: unknown keys {unknown}; allowed: {', '.join(SMOKE_KEYS)}")
         if "overrides" in self.smoke:
-            smoke_overrides = _check_options(self.smoke["overrides"], where="smoke: overrides")
+            smoke_overrides = check_options(self.smoke["overrides"], where="smoke: overrides")
             object.__setattr__(self, "smoke", {**self.smoke, "overrides": smoke_overrides})
         self.cells(Path("."))  # every cell's config must be valid now, not hours into the sweep
         if self.smoke:
@@ -221,7 +218,7 @@ class SweepSpec:
                         sources = {"demos": self.origins.get("demos", "demos"),
                                    **{key: self.origins.get(key, "overrides") for key in self.overrides},
                                    **dict.fromkeys(entry.options, f"methods: {entry.label or entry.method}")}
-                        raise _refusal(error, values=values, sources=sources,
+                        raise refusal(error, values=values, sources=sources,
                                        cell=f"cell {task} / {entry.label or entry.method} / seed {seed}") from None
                     name = f"{task.replace('/', '_')}__{label}__s{seed}"
                     if name in names:
@@ -265,86 +262,6 @@ def _method_tag(values: dict[str, Any], given: tuple[str, ...], *, fallback: Tra
         return TrainConfig(**values, given=given, task_defaults=False).run_name.split("__")[1]
     except ValueError:  # ConfigError too
         return fallback.run_name.split("__")[1]
-
-
-def _check_options(options: Any, *, where: str) -> dict[str, Any]:
-    """The ``wayex train`` options of a sweep key, each name and type checked as config.yaml's are.
-
-    A value's range is checked with the cells (:func:`_refusal`), by TrainConfig itself: whether it
-    is out of range can depend on the task and method it runs with.
-
-    :param options: the key's value as YAML gives it.
-    :param where: the key's path in the sweep file (``overrides``, ``methods: her``), for the message.
-    :returns: the options, a number given for a text option (``ent_coef: 0.1``) as its text, as
-        ``wayex train --ent-coef 0.1`` reads it (and as the run's config.yaml must hold it to be read back).
-    :raises ConfigError: naming ``where`` and the first option at fault.
-    """
-    if not isinstance(options, Mapping):
-        raise ConfigError(f"{where}: must be a mapping of `wayex train` options, got {type(options).__name__}")
-    checked: dict[str, Any] = {}
-    for key, value in options.items():
-        if key not in _TRAIN_FIELDS:
-            raise ConfigError(f"{where}: unknown option {key!r} (options are `wayex train` fields with underscores, e.g. eval_freq)")
-        if key in SET_BY_SWEEP:
-            raise ConfigError(f"{where}: {key!r} is set by the sweep itself (tasks, methods, seeds, demos, steps/epochs)")
-        problem = setting_type_error(key, value)
-        if problem is not None and isinstance(value, (int, float)) and not isinstance(value, bool):
-            if setting_type_error(key, str(value)) is None:
-                value, problem = str(value), None
-        if problem is not None:
-            raise ConfigError(f"{where}: {problem}")
-        checked[key] = value
-    return checked
-
-
-_FLAG = re.compile(r"--([a-z][a-z0-9-]*)")
-
-
-def _as_keys(message: str) -> str:
-    """A TrainConfig message with its ``--option-names`` as the sweep file writes them (``option_names``).
-
-    :param message: the message of a refused TrainConfig, on one line.
-    """
-    def key(match: re.Match[str]) -> str:
-        name = match.group(1).replace("-", "_")
-        return name if name in _TRAIN_FIELDS else match.group(0)
-
-    return _FLAG.sub(key, message)
-
-
-def _refusal(error: Exception, *, values: Mapping[str, Any], sources: Mapping[str, str], cell: str) -> ConfigError:
-    """The one-line ConfigError for a cell whose TrainConfig refused its settings, naming the sweep keys at fault.
-
-    An option that TrainConfig refuses by itself, with only what the sweep sets for the cell (task,
-    method, seed, steps, demos), is out of range: the message names it and not the cell (it is wrong
-    wherever it runs with that method). Otherwise the options are impossible together: the message names
-    the cell and the sweep keys it mentions.
-
-    :param error: what TrainConfig raised.
-    :param values: the cell's settings (the sweep's, then the overrides and the method's options).
-    :param sources: each name the sweep gives, with its key path in the sweep file (``overrides``,
-        ``methods: wayex``, ``smoke: overrides``, ``demos``).
-    :param cell: the cell, as the message names it.
-    """
-    message = _as_keys(" ".join(str(error).split()))
-    options = [key for key in sources if key in _TRAIN_FIELDS - SET_BY_SWEEP]
-    fixed = {key: value for key, value in values.items() if key not in options}
-    for key in options:
-        try:
-            TrainConfig(**fixed, **{key: values[key]}, given=(key, "steps"))
-        except (ValueError, TypeError) as alone:
-            if _as_keys(" ".join(str(alone).split())) != message:
-                continue
-            if re.match(rf"{key}\b", message):
-                return ConfigError(f"{sources[key]}: {message}")
-            return ConfigError(f"{sources[key]}: {key}: got {values[key]!r}; {message}")
-    named: dict[str, list[str]] = {}
-    for key, where in sources.items():
-        if re.search(rf"\b{key}\b", message):
-            named.setdefault(where, []).append(key)
-    # a key of the sweep's own (demos) is its own path
-    keys = "; ".join(where if names == [where] else f"{where}: {', '.join(names)}" for where, names in named.items())
-    return ConfigError(f"{cell} ({keys}): {message}" if keys else f"{cell}: {message}")
 
 
 def _str_list(value: Any, *, key: str) -> tuple[str, ...]:
