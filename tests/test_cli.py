@@ -40,6 +40,7 @@ def test_train_then_eval(tmp_path, demo_file):
                    "--no-progress", "--out", str(out))
     assert result.returncode == 0, result.stderr
     assert "final success at the demo's start/goal" in result.stdout
+    assert "final success on the full start/goal distribution" in result.stdout
     assert (out / "model.zip").is_file() and (out / "learning_curve.png").is_file()
     result = wayex("eval", str(out), "--episodes", "1")
     assert result.returncode == 0, result.stderr
