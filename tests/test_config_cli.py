@@ -105,3 +105,19 @@ def test_help_config_names_the_task_s_own_settings_under_the_wayex_preset(capsys
     assert main(["train", "peg-insert-side", "--help-config"]) == 0
     line = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("target_entropy"))
     assert line.split()[1] == "0" and line.endswith("task peg-insert-side")
+
+
+@pytest.mark.parametrize("full, printed", [(None, False), (float("nan"), False), (0.45, True)])
+def test_train_prints_the_full_distribution_success_only_where_it_was_measured(monkeypatch, capsys, full, printed):
+    import wayex.training
+    from wayex.cli import main
+
+    class Result:
+        run_dir = "run"
+        evaluations = [{"success_demo": 0.5, "sigma": 0.0, "success_sigma": 0.5, "success_full": full}]
+
+    monkeypatch.setattr(wayex.training, "train", lambda config: Result())
+    assert main(["train", "door-open", "--eval-full-episodes", "0"]) == 0
+    out = capsys.readouterr().out
+    assert ("final success on the full start/goal distribution: 0.45" in out) is printed
+    assert "final success at the demo's start/goal: 0.50" in out

@@ -114,8 +114,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
             print(f"resumed from the checkpoint at step {result.resumed_from_step}")
     last = result.evaluations[-1]
     print(f"run folder: {result.run_dir}")
-    full = last.get("success_full", math.nan)
-    if math.isfinite(full):  # a run with full-distribution evaluations (eval_full_episodes > 0)
+    full = last.get("success_full")  # None (a fresh row) or NaN (read back) without full-distribution evaluations
+    if full is not None and math.isfinite(full):
         print(f"final success on the full start/goal distribution: {full:.2f}")
     print(f"final success at the demo's start/goal: {last['success_demo']:.2f} (at sigma {last['sigma']:.3f}: {last['success_sigma']:.2f})")
     return 0
