@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import pickle
 import sys
 import zipfile
 import zlib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -254,6 +256,26 @@ def _checked_run(folder: Path, *, best: bool) -> tuple[TrainConfig, Any, Any, An
     return config, model, demo, rewarder, sigma, model_file
 
 
+@contextlib.contextmanager
+def _opened_run(folder: Path, *, best: bool, seed: int) -> Iterator[tuple[TrainConfig, Any, Any, Any, float, bool, Any]]:
+    """A checked run folder loaded, with a task env to evaluate it in (closed on exit): config,
+    model, demo, rewarder, trained sigma, whether the run finished, env.
+
+    :param folder: a folder written by ``wayex train``.
+    :param best: the best policy (``best_model.zip``) and its sigma, not the last.
+    :param seed: the env's seed.
+    """
+    config, model, demo, rewarder, sigma, model_file = _checked_run(folder, best=best)
+    finished = warn_if_unfinished(folder, config)
+    env = get_task(config.task).make_env(seed=seed)
+    try:
+        check_observations(model, model_file, config, rewarder, env)
+        env.set_sigma_unit(config.expansion_sigma_unit)
+        yield config, model, demo, rewarder, sigma, finished, env
+    finally:
+        env.close()
+
+
 def evaluate_run(
     run_dir: str | Path, *, episodes: int = 20, seed: int = 12345, deterministic: bool = False, best: bool = False,
 ) -> dict[str, Any]:
@@ -280,12 +302,7 @@ def evaluate_run(
     if episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
     folder = Path(run_dir)
-    config, model, demo, rewarder, sigma, model_file = _checked_run(folder, best=best)
-    finished = warn_if_unfinished(folder, config)
-    env = get_task(config.task).make_env(seed=seed)
-    try:
-        check_observations(model, model_file, config, rewarder, env)
-        env.set_sigma_unit(config.expansion_sigma_unit)
+    with _opened_run(folder, best=best, seed=seed) as (config, model, demo, rewarder, sigma, finished, env):
         common = dict(episodes=episodes, demo_placement=demo.placement, deterministic=deterministic, seed=seed,
                       rewarder=rewarder)
         placements = {
@@ -293,8 +310,6 @@ def evaluate_run(
             "trained_sigma": {**evaluate(model, env, placement="demo", sigma=sigma, **common).as_dict(), "sigma": sigma},
             "full_distribution": evaluate(model, env, placement="uniform", sigma=0.0, **common).as_dict(),
         }
-    finally:
-        env.close()
     path = folder / f"eval_seed{seed}_n{episodes}{'_det' if deterministic else ''}{'_best' if best else ''}.json"
     report = {"run_dir": str(folder), "task": config.task, "finished": finished, "timesteps": trained_steps(folder),
               "deterministic": deterministic, "best": best, "placements": placements}
@@ -320,15 +335,9 @@ def map_run(
     from wayex.success_map import success_map, write_success_map
 
     folder = Path(run_dir)
-    config, model, demo, rewarder, _, model_file = _checked_run(folder, best=best)
-    finished = warn_if_unfinished(folder, config)
-    env = get_task(config.task).make_env(seed=seed)
-    try:
-        check_observations(model, model_file, config, rewarder, env)
+    with _opened_run(folder, best=best, seed=seed) as (_, model, demo, _, _, finished, env):
         result = success_map(model, env, demo_placement=demo.placement, grid=grid, episodes=episodes, seed=seed,
                              deterministic=deterministic)
-    finally:
-        env.close()
     stem = folder / (f"map_{result.names[0]}_{result.names[1]}_g{grid}_n{episodes}"
                      f"{'_det' if deterministic else ''}{'_best' if best else ''}")
     csv_path, png_path = write_success_map(result, stem, title=f"{folder.name}{' (best)' if best else ''}")
