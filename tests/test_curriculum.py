@@ -127,6 +127,28 @@ def test_absolute_unit_is_the_paper_s_clipped_noise_and_the_default(point_env):
     assert on_edges > 0.7  # clipped, as Eq. 4 with the task's valid range
 
 
+
+def test_full_share_draws_that_share_of_the_placements_from_the_full_distribution(point_env):
+    point_env.set_full_share(0.5)  # the demo's placement is (0.8, 0) at sigma 0
+    starts = np.array([point_env.reset(seed=i)[0] for i in range(400)])
+    at_demo = np.all(np.isclose(starts, [0.8, 0.0]), axis=1)
+    assert 0.4 < at_demo.mean() < 0.6
+    assert starts[~at_demo].min() < -0.5 and starts[~at_demo].max() > 0.5  # spread over the whole range
+    point_env.set_full_share(1.0)
+    assert not np.any(np.all(np.isclose([point_env.reset(seed=i)[0] for i in range(50)], [0.8, 0.0]), axis=1))
+    with pytest.raises(ValueError, match="full share"):
+        point_env.set_full_share(1.5)
+
+
+def test_full_share_zero_leaves_the_placement_sequence_the_paper_s(point_env):
+    point_env.set_sigma(0.3)
+    point_env.set_full_share(0.0)
+    other = type(point_env)(seed=0)
+    other.set_placement("demo", np.array([0.8, 0.0]))
+    other.set_sigma(0.3)
+    assert np.array_equal([point_env.reset(seed=i)[0] for i in range(20)], [other.reset(seed=i)[0] for i in range(20)])
+
+
 class _Recorder:
     """A stand-in vec env that records set_sigma calls as SB3's env_method would make them."""
 

@@ -66,6 +66,7 @@ PAPER_SETTINGS: dict[str, Any] = {
     "expansion_min_success": 0.05,
     "expansion_sigma_step": 0.001,
     "expansion_sigma_unit": "absolute",
+    "expansion_full_share": 0.0,          # Eq. 4 alone widens the placements
     "demo_starts": 0.0,
     "noise_color": 0.0,
     "target_entropy": None,

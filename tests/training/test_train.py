@@ -156,6 +156,19 @@ def test_same_seed_same_run(tmp_path):
         np.testing.assert_array_equal(pa.detach().numpy(), pb.detach().numpy())
 
 
+def test_the_full_share_reaches_the_training_env_and_not_the_evaluations(tmp_path, monkeypatch):
+    from wayex.errors import ConfigError
+    from wayex.tasks.base import TaskEnv
+
+    shares: list[tuple[int, float]] = []
+    original = TaskEnv.set_full_share
+    monkeypatch.setattr(TaskEnv, "set_full_share", lambda self, share: shares.append((id(self), share)) or original(self, share))
+    train(TrainConfig(out=str(tmp_path / "run"), expansion_full_share=0.5, **{**TINY, "steps": 200, "eval_freq": 200}))
+    assert [share for _, share in shares] == [0.5]  # one env, the training one: evaluations keep their placements
+    with pytest.raises(ConfigError, match="expansion-full-share"):
+        TrainConfig(expansion_full_share=1.2)
+
+
 def test_feature_scale_overrides_the_tasks_weights_and_a_wrong_length_is_refused_before_anything_is_written(tmp_path):
     from wayex.demo import load_demos
     from wayex.errors import ConfigError

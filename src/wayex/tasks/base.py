@@ -112,6 +112,7 @@ class TaskEnv(gym.Env, abc.ABC):
         super().__init__()
         self.sigma = 0.0
         self.sigma_unit: SigmaUnit = "absolute"
+        self.full_share = 0.0
         self.placement_mode: PlacementMode = "uniform"
         self.demo_placement: np.ndarray | None = None
         self._placement_rng = np.random.default_rng()
@@ -172,6 +173,18 @@ class TaskEnv(gym.Env, abc.ABC):
             raise ValueError(f"sigma unit must be 'absolute' or 'range', got {unit!r}")
         self.sigma_unit = unit
 
+    def set_full_share(self, share: float) -> None:
+        """The share of the ``demo``-mode resets, from the next on, that draw their placement from
+        the task's full distribution (as ``uniform`` does) instead of the demo's noised one: a
+        forward curriculum's fixed mix, beyond the paper (docs/design.md).
+
+        :param share: in [0, 1]; 0 (the default) never draws one, so that the placement generator
+            gives exactly the paper's sequence.
+        """
+        if not 0.0 <= share <= 1.0:
+            raise ValueError(f"full share must be in [0, 1], got {share}")
+        self.full_share = float(share)
+
     def set_placement(self, mode: PlacementMode, demo_placement: np.ndarray | None = None) -> None:
         """Choose how the next resets place start and goal.
 
@@ -198,6 +211,8 @@ class TaskEnv(gym.Env, abc.ABC):
         if self.placement_mode == "uniform":
             return self._placement_rng.uniform(low, high)
         assert self.demo_placement is not None
+        if self.full_share > 0 and self._placement_rng.random() < self.full_share:
+            return self._placement_rng.uniform(low, high)
         if self.sigma_unit == "range" and self.sigma > 0:
             return truncated_normal(self._placement_rng, self.demo_placement, self.sigma * (high - low), low, high)
         noise = self._placement_rng.normal(0.0, self.sigma, size=low.shape) if self.sigma > 0 else 0.0

@@ -247,6 +247,7 @@ def assemble(
         th.set_num_threads(config.torch_threads)
     train_env.set_placement("demo", demo.placement)
     train_env.set_sigma_unit(config.expansion_sigma_unit)
+    train_env.set_full_share(config.expansion_full_share)
     rewarder = build_rewarder(config, demo) if method.uses_waypoints else None
     task_view: Any = train_env
     for curriculum in curricula:

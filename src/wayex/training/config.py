@@ -153,6 +153,8 @@ class TrainConfig:
     """sigma increment of Eq. 4."""
     expansion_sigma_unit: Literal["absolute", "range"] = "absolute"
     """What sigma measures: absolute (the placement's own units, metres and radians, the paper's) or range (a share of each placement entry's valid range, the noise a normal truncated to it, so that one rule serves every task and sigma near 1 is close to the full distribution; not in the paper, docs/design.md)."""
+    expansion_full_share: float = 0.0
+    """Share of the training episodes (0-1) whose start/goal is drawn from the task's full placement distribution instead of the demo's noised one (a forward curriculum's fixed mix, not in the paper; 1: train on the full distribution from the first episode; docs/design.md). Their successes count towards Eq. 4's window like the others'."""
     demo_starts: float = 0.0
     """Share of the training episodes (0-1) that start from a later state of the demo, moved back towards its start as the agent learns to finish from it (a backward curriculum, Salimans and Chen 2018; not in the paper): the agent explores the demo's later moves, such as a lift after a grasp. Needs the simulator states that `wayex demo record` keeps on Meta-World tasks; 0: off, the paper (docs/design.md)."""
     demo_start_step: int = 5
@@ -219,6 +221,8 @@ class TrainConfig:
                 f"--noise-color colors SAC's sampling noise; {self.method} on {'AWAC' if method.pretraining else self.algo} "
                 "has none to color (use --algo sac, or --action-noise for TD3/DDPG)"
             )
+        if not (0.0 <= self.expansion_full_share <= 1.0):
+            raise ConfigError(f"--expansion-full-share is a share of the training episodes, in [0, 1]; got {self.expansion_full_share}")
         if not (0.0 <= self.demo_starts <= 1.0):
             raise ConfigError(f"--demo-starts is a share of the training episodes, in [0, 1]; got {self.demo_starts}")
         if self.demo_start_step < 1 or self.demo_start_window < 1 or not 0.0 <= self.demo_start_min_success <= 1.0:
