@@ -29,7 +29,7 @@ from wayex.experts import record_demos
 from wayex.io import write_json_atomic
 from wayex.methods import get_method, wrap_env
 from wayex.tasks import get_task, task_ids
-from wayex.training import TrainConfig
+from wayex.training import resolve_config
 from wayex.training.run import build_rewarder
 
 
@@ -90,7 +90,7 @@ def measure(task_id: str, steps: int, rounds: int, seed: int) -> dict[str, Any]:
     raw = entry.make_env(seed=seed)
     inner = entry.make_env(seed=seed)
     timer = StepTimer(inner)
-    wrapped = wrap_env(get_method("wayex"), timer, entry.spec, build_rewarder(TrainConfig(task=task_id), demo))
+    wrapped = wrap_env(get_method("wayex"), timer, entry.spec, build_rewarder(resolve_config(task=task_id), demo))
     for env in (raw, inner):
         env.set_placement("demo", demo.placement)
     actions = np.random.default_rng(seed).uniform(-1.0, 1.0, size=(steps, *raw.action_space.shape)).astype(np.float32)

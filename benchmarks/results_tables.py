@@ -451,9 +451,17 @@ RANGE_RULE = ("`wayex train door-open --expansion-sigma-unit range --expansion-s
               "--expansion-min-success 0.6 --torch-threads 1`")
 
 
+FULL_SHARE_ONE = "`wayex train door-open --expansion-full-share 1 --torch-threads 1`"
+FULL_SHARE_HALF = ("`wayex train door-open --expansion-full-share 0.5 --expansion-sigma-unit range --expansion-sigma-step 0.02 "
+                   "--expansion-window 10 --expansion-min-success 0.6 --torch-threads 1`")
+
+
 def full_distribution_runs() -> list[tuple[str, str, str]]:
-    return [(RANGE_RULE, str(s), f"door_open_range_s{s}/evaluations.csv") for s in (0, 1)
-            if (RESULTS / f"door_open_range_s{s}" / "evaluations.csv").is_file()]
+    """(configuration, seed, evaluations.csv) of every committed run that records ``success_full``."""
+    variants = [(RANGE_RULE, "door_open_range_s{}"), (FULL_SHARE_HALF, "door_open_full05range_s{}"),
+                (FULL_SHARE_ONE, "door_open_full1_s{}")]
+    return [(config, str(s), f"{folder.format(s)}/evaluations.csv") for config, folder in variants for s in (0, 1, 2)
+            if (RESULTS / folder.format(s) / "evaluations.csv").is_file()]
 
 
 def blocks() -> dict[str, str]:

@@ -182,7 +182,7 @@ def build(algo: str, batch: int, buffer_size: int, warmup: int, device: str) -> 
     from wayex.algorithms import WayExSAC
     from wayex.experts import record_demos
     from wayex.tasks import make_env
-    from wayex.training.config import TrainConfig
+    from wayex.training.settings import resolve_config
     from wayex.training.run import build_rewarder
     from wayex.wrappers import WaypointRewardWrapper
 
@@ -192,7 +192,7 @@ def build(algo: str, batch: int, buffer_size: int, warmup: int, device: str) -> 
     kwargs = dict(batch_size=batch, learning_starts=warmup, buffer_size=buffer_size, seed=0, device=device, verbose=0)
     rewarder = None
     if algo.startswith("wayex"):
-        rewarder = build_rewarder(TrainConfig(), demo)
+        rewarder = build_rewarder(resolve_config(), demo)
         vec = DummyVecEnv([lambda: Monitor(WaypointRewardWrapper(env, rewarder))])
         model = WayExSAC("MlpPolicy", vec, fast_update=algo in ("wayex-fast", COMPILED_ALGO), **kwargs)
         if algo == COMPILED_ALGO:

@@ -198,7 +198,7 @@ def test_load_refuses_feature_columns_under_other_names(tmp_path):
 
 
 def test_training_refuses_a_demo_with_renamed_columns_before_the_run_folder_exists(tmp_path):
-    from wayex.training import TrainConfig, train
+    from wayex.training import resolve_config, train
 
     spec_names = Demonstration.from_states(np.zeros((2, 7)), task="door-open").feature_names
     renamed = tuple(f"my_{name}" for name in spec_names)
@@ -207,7 +207,7 @@ def test_training_refuses_a_demo_with_renamed_columns_before_the_run_folder_exis
     save_demos(path, [Demonstration(states=states, feature_names=renamed, task_id="door-open", placement=np.array([0.0, 0.9, 0.15]))])
     out = tmp_path / "run"
     # a budget of seconds: before the check, such a demo trained (and the run then could not be evaluated)
-    config = TrainConfig(demo=str(path), out=str(out), steps=200, learning_starts=100, eval_freq=200, eval_episodes=1,
+    config = resolve_config(demo=str(path), out=str(out), steps=200, learning_starts=100, eval_freq=200, eval_episodes=1,
                          eval_full_episodes=1, batch_size=32, net_arch=(32, 32), buffer_size=1000, progress=False)
     with pytest.raises(DemoError, match="feature column 0 is named 'my_hand_minus_handle_x' where task 'door-open' has 'hand_minus_handle_x'"):
         train(config)

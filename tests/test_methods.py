@@ -4,7 +4,7 @@ import pytest
 
 from wayex.errors import ConfigError
 from wayex.methods import check_algo, get_method, method_names, table_one
-from wayex.training import TrainConfig
+from wayex.training import TrainConfig, resolve_config
 
 
 def test_table_one_of_the_paper_comes_out_of_the_registry():
@@ -32,10 +32,10 @@ def test_unknown_method_and_wrong_algo_or_demo_count_are_refused_with_the_fix():
     with pytest.raises(ConfigError, match="choose one of sac, td3, ddpg, tqc, crossq"):
         check_algo(get_method("wayex"), "ppo")
     with pytest.raises(ConfigError, match="one state-only demonstration"):
-        TrainConfig(method="wayex", demos=100)
+        resolve_config(method="wayex", demos=100)
     with pytest.raises(ConfigError, match="--demos applies to sac-rb, sac-mcac, awac, awac-mcac"):
-        TrainConfig(method="sac-dense", demos=100)
-    TrainConfig(method="awac-mcac", demos=100)  # the paper's 100-demo setting
+        resolve_config(method="sac-dense", demos=100)
+    resolve_config(method="awac-mcac", demos=100)  # the paper's 100-demo setting
 
 
 @pytest.mark.parametrize(
@@ -50,58 +50,56 @@ def test_unknown_method_and_wrong_algo_or_demo_count_are_refused_with_the_fix():
     ],
 )
 def test_run_names_say_method_reading_algorithm_demos_and_demo_starts(kwargs, name):
-    assert TrainConfig(**kwargs).run_name == name
+    assert resolve_config(**kwargs).run_name == name
 
 
 def test_defaults_that_depend_on_the_method_or_reading_are_resolved_into_the_config():
-    assert TrainConfig(target="reward").far_bootstrap is False  # the far max makes this reading drift
-    assert TrainConfig(target="bound").far_bootstrap is True
-    assert TrainConfig(target="reward", far_bootstrap=True).far_bootstrap is True
-    assert TrainConfig(method="awac").learning_starts == 0 and TrainConfig().learning_starts == 1000
-    assert TrainConfig(target="reward").to_dict()["far_bootstrap"] is False  # config.yaml holds the value used
+    assert resolve_config(target="reward").target.far_bootstrap is False  # the far max makes this reading drift
+    assert resolve_config(target="bound").target.far_bootstrap is True
+    assert resolve_config(target="reward", far_bootstrap=True).target.far_bootstrap is True
+    assert resolve_config(method="awac").agent.learning_starts == 0 and resolve_config().agent.learning_starts == 1000
+    assert resolve_config(target="reward").to_dict()["target"]["far_bootstrap"] is False  # config.yaml holds the value used
 
 
 def test_entropy_options_are_refused_where_there_is_no_entropy_term():
     with pytest.raises(ConfigError, match="apply to SAC, TQC and CrossQ"):
-        TrainConfig(algo="td3", target_entropy=0.0)
+        resolve_config(algo="td3", target_entropy=0.0)
     with pytest.raises(ConfigError, match="has no entropy term"):
-        TrainConfig(method="awac", ent_coef="0.1")
-    assert TrainConfig(algo="tqc", target_entropy=-2.0).target_entropy == -2.0
-    assert TrainConfig(algo="crossq", target_entropy=-2.0).target_entropy == -2.0
-    assert TrainConfig(task="pick-and-place", algo="crossq").target_entropy == -2.0  # the task's own reaches CrossQ
+        resolve_config(method="awac", ent_coef="0.1")
+    assert resolve_config(algo="tqc", target_entropy=-2.0).agent.target_entropy == -2.0
+    assert resolve_config(algo="crossq", target_entropy=-2.0).agent.target_entropy == -2.0
+    assert resolve_config(task="pick-and-place", algo="crossq").agent.target_entropy == -2.0  # the task's own reaches CrossQ
 
 
 def test_the_critics_get_their_own_width_from_critic_net_arch():
     from wayex.methods import network_architecture
 
-    assert network_architecture(TrainConfig(algo="crossq")) == [256, 256]
-    config = TrainConfig(algo="crossq", critic_net_arch=(2048, 2048))
-    assert network_architecture(config) == {"pi": [256, 256], "qf": [2048, 2048]}
+    assert network_architecture(resolve_config(algo="crossq").agent) == [256, 256]
+    config = resolve_config(algo="crossq", critic_net_arch=(2048, 2048))
+    assert network_architecture(config.agent) == {"pi": [256, 256], "qf": [2048, 2048]}
     assert TrainConfig.from_dict(config.to_dict()) == config
     with pytest.raises(ValueError, match="critic-net-arch"):
-        TrainConfig(critic_net_arch=(0,))
+        resolve_config(critic_net_arch=(0,))
 
 
 def test_crossq_carries_wayex_with_the_runs_widths_and_its_own_adam():
-    import dataclasses
-    from types import SimpleNamespace
-
     from wayex.algorithms import WayExCrossQ
+    from wayex.training.settings import with_settings
     from wayex.methods import CROSSQ_ADAM_BETAS, algorithm_kwargs, model_class
 
     wayex = get_method("wayex")
     assert model_class(wayex, "crossq") is WayExCrossQ
     with pytest.raises(ConfigError, match="--algo applies to wayex"):
         check_algo(get_method("sac-sparse"), "crossq")
-    config = TrainConfig(algo="crossq", net_arch=(64, 64))
+    config = resolve_config(algo="crossq", net_arch=(64, 64))
     kwargs = algorithm_kwargs(wayex, config, "crossq")
     # no tau (CrossQ has no target networks) and the entropy coefficient SAC's way; net_arch as a
     # list gives actor and critics one width, and no optimizer_kwargs leaves CrossQ's betas in place
     assert "tau" not in kwargs and kwargs["ent_coef"] == "auto"
     assert kwargs["policy_kwargs"] == {"net_arch": [64, 64]}
     assert kwargs["target_mode"] == "bound"
-    fused = algorithm_kwargs(wayex, dataclasses.replace(config, fast_update=True), "crossq")["policy_kwargs"]
+    fused = algorithm_kwargs(wayex, with_settings(config, fast_update=True), "crossq")["policy_kwargs"]
     assert fused["optimizer_kwargs"] == {"betas": CROSSQ_ADAM_BETAS, "fused": True}
     # a critic width of its own (CrossQ's paper: a 2048-wide critic, a 256-wide actor)
-    paper = SimpleNamespace(**{**config.to_dict(), "net_arch": (256, 256), "critic_net_arch": (2048, 2048)})
+    paper = with_settings(config, net_arch=(256, 256), critic_net_arch=(2048, 2048))
     assert algorithm_kwargs(wayex, paper, "crossq")["policy_kwargs"] == {"net_arch": {"pi": [256, 256], "qf": [2048, 2048]}}

@@ -9,7 +9,9 @@ import yaml
 
 from wayex.errors import ConfigError
 from wayex.presets import PRESETS, get_preset
-from wayex.training import TrainConfig
+from wayex.training import TrainConfig, resolve_config, resolve_settings
+from wayex.training.config_migration import is_version_1
+from wayex.training.settings import flatten
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -21,53 +23,76 @@ PAPER = {
     "near_window": None, "near_value_radius": None, "inside_value_slope": 0.0, "inside_progress": 0.0,
     "observe_waypoints": False, "expansion": True, "expansion_window": 25, "expansion_min_success": 0.05,
     "expansion_sigma_step": 0.001, "expansion_sigma_unit": "absolute", "demo_starts": 0.0, "noise_color": 0.0,
-    "batch_size": 2048, "task_defaults": False, "target_entropy": None, "far_bootstrap": True,
+    "batch_size": 2048, "target_entropy": None, "far_bootstrap": True,
 }
 
 
 @pytest.mark.parametrize("task", ["door-open", "peg-insert-side", "assembly", "rs-lift", "pick-and-place"])
 def test_the_paper_preset_is_the_paper_s_method_on_every_task(task):
-    config = TrainConfig(task=task, preset="paper")
-    assert {name: getattr(config, name) for name in PAPER} == PAPER
+    config = resolve_config(task=task, preset="paper")
+    assert {name: flatten(config)[name] for name in PAPER} == PAPER
+    assert config.reward.near is None and config.reward.inside is None and config.demo_starts is None  # off
+    assert config.reward.growth is not None and config.expansion is not None  # on
     rewarder = config.waypoint_reward_config(episode_length=150)
     assert rewarder.growth_window is None and rewarder.max_threshold_growth is None and rewarder.near_value_slope == 0
 
 
 def test_the_wayex_preset_keeps_the_library_s_defaults_and_the_task_s_own_settings():
     assert dict(get_preset("wayex").settings) == {}
-    plain, wayex = TrainConfig(task="peg-insert-side"), TrainConfig(task="peg-insert-side", preset="wayex")
-    assert plain == wayex and wayex.target_entropy == 0.0  # peg-insert-side's own entropy target
-    assert wayex.setting_sources()["target_entropy"] == "task peg-insert-side"
+    plain, wayex = resolve_config(task="peg-insert-side"), resolve_config(task="peg-insert-side", preset="wayex")
+    assert plain == wayex and wayex.agent.target_entropy == 0.0  # peg-insert-side's own entropy target
+    assert resolve_settings(task="peg-insert-side").sources["target_entropy"] == "task peg-insert-side"
+    # no task settings under the paper preset, unless asked for
+    assert resolve_settings(task="peg-insert-side", preset="paper").sources["target_entropy"] == "preset paper"
+    assert resolve_config(task="peg-insert-side", preset="paper", task_defaults=True).agent.target_entropy == 0.0
 
 
 def test_a_setting_given_wins_over_the_preset():
-    config = TrainConfig(preset="paper", batch_size=256, given=("batch_size",))
-    assert config.batch_size == 256 and config.target == "paper"
-    sources = config.setting_sources()
+    resolution = resolve_settings(preset="paper", batch_size=256)
+    config, sources = resolution.config, resolution.sources
+    assert config.agent.batch_size == 256 and config.target.kind == "paper"
     assert sources["batch_size"] == "given" and sources["target"] == "preset paper" and sources["gamma"] == "default"
 
 
 def test_presets_name_their_run_folders_apart():
-    assert TrainConfig(preset="paper").run_name != TrainConfig(preset="wayex").run_name
-    assert TrainConfig(preset="paper").run_name != TrainConfig(target="paper").run_name
+    assert resolve_config(preset="paper").run_name != resolve_config(preset="wayex").run_name
+    assert resolve_config(preset="paper").run_name != resolve_config(target="paper").run_name
 
 
 def test_an_unknown_preset_is_refused_with_the_list():
     with pytest.raises(ConfigError, match="wayex, paper"):
-        TrainConfig(preset="fast")  # type: ignore[arg-type]
+        resolve_config(preset="fast")  # type: ignore[arg-type]
     assert set(PRESETS) == {"wayex", "paper"}
 
 
 def test_a_paper_run_s_config_reads_back_as_the_paper_s_method():
-    config = TrainConfig(task="rs-lift", preset="paper")
+    config = resolve_config(task="rs-lift", preset="paper")
     again = TrainConfig.from_dict(yaml.safe_load(yaml.safe_dump(config.to_dict())))
     assert again == config and again.preset == "paper"
 
 
 def test_a_config_written_before_presets_reads_as_the_wayex_preset():
-    data = TrainConfig().to_dict()
+    data = flatten(resolve_config())  # the flat layout of version 1
     del data["preset"]
     assert TrainConfig.from_dict(data).preset == "wayex"
+
+
+def test_config_yaml_carries_its_schema_version_and_a_newer_one_is_refused():
+    data = resolve_config().to_dict()
+    assert next(iter(data)) == "schema_version" and data["schema_version"] == 2
+    with pytest.raises(ConfigError, match="upgrade wayex"):
+        TrainConfig.from_dict({**data, "schema_version": 3})
+
+
+def test_a_version_1_config_keeps_what_it_ran_with_whatever_today_s_defaults_are():
+    # growth on (eps 0.001) capped at 1x was version 1's default: off in effect, but kept as written;
+    # a key it lacks ran at version 1's default, not at today's
+    data = {"task": "rs-lift", "method": "wayex", "seed": 4, "threshold_growth": 0.001, "max_threshold_growth": 1.0,
+            "growth_window": 5, "task_defaults": True}
+    config = TrainConfig.from_dict(data)
+    assert config.reward.growth is not None and (config.reward.growth.window, config.reward.growth.max_growth) == (5, 1.0)
+    assert config.reward.near.window == 5  # rs-lift's own near window: the key is missing and task_defaults is on
+    assert config.reward.threshold_steps == "both" and config.eval.full_episodes == 0  # the settings before they existed
 
 
 COMMITTED = sorted((REPO / "docs" / "results").rglob("config.yaml"))
@@ -76,8 +101,13 @@ COMMITTED = sorted((REPO / "docs" / "results").rglob("config.yaml"))
 @pytest.mark.parametrize("path", COMMITTED, ids=[str(p.relative_to(REPO)) for p in COMMITTED])
 def test_every_committed_config_resolves_to_the_settings_its_run_trained_with(path):
     data = yaml.safe_load(path.read_text())
-    resolved = TrainConfig.from_dict(data).to_dict()
-    assert {k: resolved[k] for k in data} == data
+    config = TrainConfig.from_dict(data)
+    if is_version_1(data):  # every setting it holds, as it holds it
+        resolved = flatten(config)
+        assert {k: resolved[k] for k in data if k != "task_defaults"} == {k: v for k, v in data.items() if k != "task_defaults"}
+    else:
+        assert config.to_dict() == data
+    assert TrainConfig.from_dict(config.to_dict()) == config  # and today's layout reads back as the same run
 
 
 def test_there_are_committed_configs_to_walk():
@@ -91,5 +121,5 @@ def test_a_sweep_runs_both_presets_side_by_side_in_their_own_cells(tmp_path):
                         "methods": ["wayex", {"method": "wayex", "preset": "paper"}]})
     cells = spec.cells(tmp_path)
     assert [cell.config.preset for cell in cells] == ["wayex", "paper"]
-    assert [cell.config.batch_size for cell in cells] == [256, 2048]
+    assert [cell.config.agent.batch_size for cell in cells] == [256, 2048]
     assert len({cell.run_dir for cell in cells}) == 2

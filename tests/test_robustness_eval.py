@@ -13,7 +13,7 @@ import yaml
 
 from wayex.cli import main
 from wayex.errors import RunFileError, RunFolderError
-from wayex.training import TrainConfig, train
+from wayex.training import resolve_config, train
 from wayex.training.config_file import read_config
 
 TINY = dict(steps=300, learning_starts=100, waypoint_warmup_steps=50, eval_freq=150, eval_episodes=1, eval_full_episodes=1,
@@ -24,7 +24,7 @@ TINY = dict(steps=300, learning_starts=100, waypoint_warmup_steps=50, eval_freq=
 def trained_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A finished door-open run of 300 steps (seconds), shared: each test tampers with a copy."""
     out = tmp_path_factory.mktemp("runs") / "door-open"
-    return train(TrainConfig(out=str(out), seed=0, **TINY)).run_dir
+    return train(resolve_config(out=str(out), seed=0, **TINY)).run_dir
 
 
 @pytest.fixture
@@ -39,10 +39,18 @@ def _truncate(path: Path) -> None:
     path.write_bytes(data[: len(data) // 2])
 
 
-def _edit_config(folder: Path, **changes: object) -> None:
+def _edit_config(folder: Path, changes: dict[str, object]) -> None:
+    """Set each ``part.setting`` of config.yaml's tree (a part that is off, null, made a mapping)."""
     path = folder / "config.yaml"
     data = yaml.safe_load(path.read_text())
-    data.update(changes)
+    for key, value in changes.items():
+        *parts, name = key.split(".")
+        node = data
+        for part in parts:
+            if not isinstance(node.get(part), dict):
+                node[part] = {}
+            node = node[part]
+        node[name] = value
     path.write_text(yaml.safe_dump(data, sort_keys=False))
 
 
@@ -108,22 +116,23 @@ def test_a_damaged_file_is_named_in_one_line(run_copy, capsys, damage: Callable[
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"batch_size": "lots"}, "batch_size must be a whole number, got the string 'lots'"),
-        ({"learning_rate": "fast"}, "learning_rate must be a number, got the string 'fast'"),
-        ({"gamma": "0.99"}, "gamma must be a number, got the string '0.99'"),
-        ({"net_arch": 32}, "net_arch must be a list of whole numbers, got 32"),
-        ({"net_arch": [32, "wide"]}, "net_arch must be a list of whole numbers"),
-        ({"expansion": "yes"}, "expansion must be true or false, got the string 'yes'"),
-        ({"algo": "ppo"}, "algo must be one of 'sac', 'td3', 'ddpg', 'tqc', 'crossq', got the string 'ppo'"),
-        ({"growth_window": 2.5}, "growth_window must be a whole number or null, got 2.5"),
-        ({"learning_rte": 0.1}, "learning_rte is not a setting"),
-        ({"gamma": 1.5}, "--gamma must be in (0, 1), got 1.5"),
+        ({"agent.batch_size": "lots"}, "agent.batch_size must be a whole number, got the string 'lots'"),
+        ({"agent.learning_rate": "fast"}, "agent.learning_rate must be a number, got the string 'fast'"),
+        ({"agent.gamma": "0.99"}, "agent.gamma must be a number, got the string '0.99'"),
+        ({"agent.net_arch": 32}, "agent.net_arch must be a list of whole numbers, got 32"),
+        ({"agent.net_arch": [32, "wide"]}, "agent.net_arch must be a list of whole numbers"),
+        ({"expansion": "yes"}, "expansion must be a mapping of its settings, got the string 'yes'"),
+        ({"agent.algo": "ppo"}, "agent.algo must be one of 'sac', 'td3', 'ddpg', 'tqc', 'crossq', got the string 'ppo'"),
+        ({"reward.growth.window": 2.5}, "reward.growth.window must be a whole number or null, got 2.5"),
+        ({"agent.learning_rte": 0.1}, "agent.learning_rte is not a setting"),
+        ({"agent.gamma": 1.5}, "gamma must be in (0, 1), got 1.5"),
+        ({"schema_version": 7}, "schema_version 7: this wayex reads versions 1 to 2"),
     ],
-    ids=["int-string", "float-string", "float-quoted", "net-arch-int", "net-arch-item", "bool-string", "algo-unknown",
-         "optional-int", "unknown-key", "out-of-range"],
+    ids=["int-string", "float-string", "float-quoted", "net-arch-int", "net-arch-item", "part-string", "algo-unknown",
+         "optional-int", "unknown-key", "out-of-range", "newer-schema"],
 )
 def test_a_tampered_config_names_config_yaml_and_the_setting(run_copy, capsys, changes, message):
-    _edit_config(run_copy, **changes)
+    _edit_config(run_copy, changes)
     err = _eval_error(run_copy, capsys)
     assert f"{run_copy / 'config.yaml'}'" in err and message in err
     assert "put back the value" in err
@@ -143,27 +152,27 @@ def test_a_config_that_is_not_a_mapping_is_refused(run_copy, capsys):
 
 
 def test_a_changed_algo_is_caught_before_the_model_is_loaded(run_copy, capsys):
-    _edit_config(run_copy, algo="td3")  # a valid algo: only the model tells it from the one trained
+    _edit_config(run_copy, {"agent.algo": "td3"})  # a valid algo: only the model tells it from the one trained
     err = _eval_error(run_copy, capsys)
     assert f"{run_copy / 'model.zip'}' holds a model of --algo sac" in err
     assert "config.yaml says method 'wayex' with algo 'td3'" in err and "put back the algo" in err
 
 
 def test_a_changed_observation_view_is_named(run_copy, capsys):
-    _edit_config(run_copy, observe_waypoints=False)  # the policy was trained on the waypoint score too
+    _edit_config(run_copy, {"reward.observe_waypoints": False})  # the policy was trained on the waypoint score too
     err = _eval_error(run_copy, capsys)
     assert f"{run_copy / 'model.zip'}' takes observations of shape (42,)" in err and "observe_waypoints false" in err
 
 
 def test_read_config_round_trips_and_checks_types(tmp_path):
-    config = TrainConfig(task="door-open", steps=300, net_arch=(32, 32), progress=False)
+    config = resolve_config(task="door-open", steps=300, net_arch=(32, 32), progress=False)
     path = tmp_path / "config.yaml"
     path.write_text(yaml.safe_dump(config.to_dict()))
     assert read_config(path) == config
     path.write_text(yaml.safe_dump({**config.to_dict(), "steps": "300"}))
     with pytest.raises(RunFileError, match="config.yaml': steps must be a whole number, got the string '300'"):
         read_config(path)
-    path.write_text(yaml.safe_dump({**config.to_dict(), "learning_rate": "1e-4"}))
+    path.write_text(yaml.safe_dump({**config.to_dict(), "agent": {**config.to_dict()["agent"], "learning_rate": "1e-4"}}))
     with pytest.raises(RunFileError, match="YAML reads a number like 1e-4 as a string"):
         read_config(path)
     with pytest.raises(RunFolderError, match="is not a wayex run folder: nope.yaml is missing"):

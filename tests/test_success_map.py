@@ -56,9 +56,9 @@ def test_the_widest_axes_and_a_task_with_one_varying_entry():
 @pytest.mark.integration
 def test_wayex_eval_map_writes_the_map_of_a_run(tmp_path, capsys):
     from wayex.cli import main
-    from wayex.training import TrainConfig, train
+    from wayex.training import resolve_config, train
 
-    run = train(TrainConfig(out=str(tmp_path / "run"), steps=200, learning_starts=100, waypoint_warmup_steps=50,
+    run = train(resolve_config(out=str(tmp_path / "run"), steps=200, learning_starts=100, waypoint_warmup_steps=50,
                             eval_freq=200, eval_episodes=1, eval_full_episodes=1, batch_size=32, net_arch=(32, 32),
                             progress=False, buffer_size=1000)).run_dir
     assert main(["eval", str(run), "--map", "--map-grid", "2", "--map-episodes", "1"]) == 0

@@ -8,9 +8,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from wayex.config_cli import add_dataclass_options, dataclass_from_args
+from wayex.config_cli import add_setting_options, given_settings
 from wayex.errors import WayexError
-from wayex.training.config import TrainConfig
 
 
 def _cmd_demo_record(args: argparse.Namespace) -> int:
@@ -83,26 +82,25 @@ def _cmd_train(args: argparse.Namespace) -> int:
             raise WayexError("--restart begins a run folder's run again: give it with --resume RUN_DIR")
         if args.task is None:
             raise WayexError("wayex train needs a task id (see `wayex tasks`), or --resume RUN_DIR to continue a run")
-        unset = {name: getattr(TrainConfig, name) for name in RESUME_KEEPS if getattr(args, name) is None}
-        config = dataclass_from_args(TrainConfig, args, given=(*args.given, "task"), **unset)
-        if args.help_config:
-            from wayex.presets import describe_settings
+        from wayex.training.settings import describe_settings, resolve_settings
 
-            print(describe_settings(config))
+        resolution = resolve_settings(**given_settings(args))
+        if args.help_config:
+            print(describe_settings(resolution))
             return 0
-        result = train(config)
+        result = train(resolution.config)
     else:
         from wayex.training.run import read_config
 
         saved = read_config(args.resume)
         if args.task is not None and args.task != saved.task:
             raise WayexError(f"--resume {args.resume}: that run trains {saved.task!r}, not {args.task!r}")
-        given = [name for name in dict.fromkeys(args.given) if name not in RESUME_KEEPS]
+        given = [name for name in given_settings(args) if name not in RESUME_KEEPS and name != "task"]
         if given:
             options = ", ".join("--" + name.replace("_", "-") for name in given)
             raise WayexError(f"--resume continues a run with the settings of its config.yaml; drop {options}")
-        # None (the flag not given): as the run was started
-        options = dict(progress=args.progress, steps=args.steps, keep_checkpoint=args.keep_checkpoint)
+        # None (the option not given): as the run was started
+        options = {name: getattr(args, name, None) for name in ("progress", "steps", "keep_checkpoint")}
         if args.restart:
             result = restart_run(args.resume, **options)
             print(f"started over from step 0; the earlier files are in {result.previous_dir}")
@@ -305,10 +303,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "config.yaml, its earlier files moved into RUN_DIR/previous-<n>/ (the way on from a damaged checkpoint)")
     train.add_argument("--help-config", action="store_true",
                        help="print every resolved setting of this run and where it came from (given, task, preset, default), then exit")
-    add_dataclass_options(train, TrainConfig, skip={"task", "given"}, given="given")
-    # RESUME_KEEPS not given: None, so that --resume keeps the run's own setting (and tells a
-    # --steps equal to the default from no --steps at all)
-    train.set_defaults(func=_cmd_train, **{name: None for name in RESUME_KEEPS})
+    add_setting_options(train, skip={"task"})
+    train.set_defaults(func=_cmd_train)
 
     evaluate = sub.add_parser("eval", help="evaluate a trained run folder")
     evaluate.add_argument("run_dir", type=Path)

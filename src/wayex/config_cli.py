@@ -1,10 +1,14 @@
-"""Turn a config dataclass into argparse options: one ``--field-name`` per field, help from its docstring."""
+"""``wayex train``'s options: one ``--setting-name`` per setting of
+:data:`wayex.training.settings.SETTINGS`, grouped by the config's parts, help from the fields' docstrings.
+
+An option not given is absent from the parsed namespace (argparse's ``SUPPRESS``), so what
+:func:`given_settings` returns is exactly what the user gave: the last layer of the resolution.
+"""
 
 from __future__ import annotations
 
 import argparse
 import ast
-import dataclasses
 import inspect
 import textwrap
 import types
@@ -24,14 +28,6 @@ def field_docstrings(cls: type) -> dict[str, str]:
     return docs
 
 
-class _StoreAction(argparse.Action):
-    """argparse's plain ``store`` (its own class is private), to be extended by :func:`_recording`."""
-
-    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
-                 option_string: str | None = None) -> None:
-        setattr(namespace, self.dest, values)
-
-
 def _strip_optional(tp: Any) -> tuple[Any, bool]:
     if get_origin(tp) in (typing.Union, types.UnionType):
         args = [a for a in get_args(tp) if a is not type(None)]
@@ -48,62 +44,58 @@ def _none_or(convert: Any) -> Any:
     return parse
 
 
-def _recording(action: type[argparse.Action], given: str) -> type[argparse.Action]:
-    """``action`` that also adds its field's name to ``namespace.<given>`` when its option is used."""
-
-    class Recording(action):  # type: ignore[misc,valid-type]
-        def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
-                     option_string: str | None = None) -> None:
-            super().__call__(parser, namespace, values, option_string)
-            setattr(namespace, given, (*getattr(namespace, given, ()), self.dest))
-
-    return Recording
+_GROUPS = {
+    None: "the run", "demo": "demonstration", "reward": "waypoint reward (Eq. 2-3 and its parts beyond them)",
+    "target": "critic target (Alg. 1)", "expansion": "knowledge expansion (Eq. 4)", "demo_starts": "demo starts (not in the paper)",
+    "agent": "agent (the off-policy algorithm)", "eval": "evaluation", "run": "run folder",
+}
 
 
-def add_dataclass_options(parser: argparse.ArgumentParser, cls: type, *, skip: set[str] = frozenset(),
-                          given: str | None = None) -> None:
-    """Add one option per field of ``cls`` (booleans get ``--x/--no-x``).
+def add_setting_options(parser: argparse.ArgumentParser, *, skip: set[str] = frozenset()) -> None:
+    """Add one option per setting (booleans get ``--x/--no-x``), in one group per part of the config,
+    and ``--task-defaults/--no-task-defaults``; an option not given stays out of the namespace.
 
-    >>> from wayex.training import TrainConfig
     >>> parser = argparse.ArgumentParser()
-    >>> add_dataclass_options(parser, TrainConfig, skip={"given"}, given="given")
-    >>> parser.parse_args(["--demo-starts", "0"]).given, parser.parse_args([]).given
-    (('demo_starts',), ())
+    >>> add_setting_options(parser)
+    >>> given_settings(parser.parse_args(["--demo-starts", "0", "--net-arch", "8", "8"]))
+    {'demo_starts': 0.0, 'net_arch': (8, 8)}
 
     :param parser: where to add them.
-    :param cls: a dataclass whose annotations are evaluated (no string annotations left unresolved).
-    :param skip: fields handled elsewhere (positional arguments, ...).
-    :param given: a field that collects the names of the options given on the command line (a
-        value equal to the default tells nothing of whether it was given); None: not collected.
+    :param skip: settings handled elsewhere (positional arguments, ...).
     """
-    if given is not None:
-        parser.set_defaults(**{given: ()})
-    hints = typing.get_type_hints(cls)
-    docs = field_docstrings(cls)
-    for f in dataclasses.fields(cls):
-        if f.name in skip or f.name == "extra":
+    from wayex.training.settings import SETTINGS, library_settings, option, part_of, setting_docs, setting_types
+
+    hints, docs, defaults = setting_types(), setting_docs(), library_settings()
+    groups = {part: parser.add_argument_group(title) for part, title in _GROUPS.items()}
+    groups[None].add_argument("--task-defaults", action=argparse.BooleanOptionalAction, default=argparse.SUPPRESS,
+                              help="start from the task's own settings (`wayex tasks` lists them) where the preset "
+                                   "takes them; --no-task-defaults: none (default: the preset's: wayex takes them, paper not)")
+    for name in SETTINGS:
+        if name in skip or name == "extra":
             continue
-        tp, optional = _strip_optional(hints[f.name])
-        flag = "--" + f.name.replace("_", "-")
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
-        help_text = f"{docs.get(f.name, '')} (default: {default})"
-        store: type[argparse.Action] = argparse.BooleanOptionalAction if tp is bool else _StoreAction
-        action = store if given is None else _recording(store, given)
+        tp, optional = _strip_optional(hints[name])
+        default = defaults[name]
+        help_text = f"{docs[name]} (default: {'none' if default is None else default})"
+        kwargs: dict[str, Any] = dict(dest=name, default=argparse.SUPPRESS)
+        group = groups[part_of(name)]
         if tp is bool:
-            parser.add_argument(flag, action=action, default=default, help=help_text)
+            group.add_argument(option(name), action=argparse.BooleanOptionalAction, help=help_text, **kwargs)
         elif get_origin(tp) is Literal:
-            parser.add_argument(flag, action=action, choices=list(get_args(tp)), default=default, help=help_text)
+            group.add_argument(option(name), choices=list(get_args(tp)), help=help_text, **kwargs)
         elif get_origin(tp) is tuple:
-            parser.add_argument(flag, action=action, type=get_args(tp)[0], nargs="+", default=default, help=help_text)
+            group.add_argument(option(name), type=get_args(tp)[0], nargs="+", help=help_text, **kwargs)
         else:
             base = tp if tp in (int, float, str) else str
-            convert = _none_or(base) if optional else base
-            parser.add_argument(flag, action=action, type=convert, default=default,
-                                help=help_text + (" ('none' to unset)" if optional else ""), metavar=f.name.upper())
+            group.add_argument(option(name), type=_none_or(base) if optional else base, metavar=name.upper(),
+                               help=help_text + (" ('none' to unset)" if optional else ""), **kwargs)
 
 
-def dataclass_from_args(cls: type, args: argparse.Namespace, **overrides: Any) -> Any:
-    """Build ``cls`` from parsed options (fields absent from ``args`` keep their defaults)."""
-    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(cls) if hasattr(args, f.name)}
-    values.update(overrides)
-    return cls(**values)
+def given_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The settings given on the command line (lists as tuples), by name.
+
+    :param args: parsed by a parser that :func:`add_setting_options` filled.
+    """
+    from wayex.training.settings import RESOLUTION_KEYS, SETTINGS
+
+    given = {name: value for name, value in vars(args).items() if name in SETTINGS or name in RESOLUTION_KEYS}
+    return {name: tuple(value) if isinstance(value, list) else value for name, value in given.items()}

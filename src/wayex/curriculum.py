@@ -9,8 +9,9 @@ learns to finish from it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
@@ -28,6 +29,10 @@ class ExpansionConfig:
     """How much sigma grows each time."""
     initial_sigma: float = 0.0
     """sigma at the start of training (the paper: 0, the demo's own start and goal)."""
+    sigma_unit: Literal["absolute", "range"] = "absolute"
+    """What sigma measures: absolute (the placement's own units, metres and radians, the paper's) or range (a share of each placement entry's valid range, the noise a normal truncated to it, so that one rule serves every task and sigma near 1 is close to the full distribution; not in the paper, docs/design.md)."""
+    full_share: float = 0.0
+    """Share of the training episodes (0-1) whose start/goal is drawn from the task's full placement distribution instead of the demo's noised one (a forward curriculum's fixed mix, not in the paper; 1: train on the full distribution from the first episode; docs/design.md). Their successes count towards the window like the others'."""
 
     def __post_init__(self) -> None:
         if self.window_episodes < 1:
@@ -36,6 +41,10 @@ class ExpansionConfig:
             raise ValueError(f"min_success_rate must be in [0, 1], got {self.min_success_rate}")
         if self.sigma_step < 0 or self.initial_sigma < 0:
             raise ValueError("sigma_step and initial_sigma must be >= 0")
+        if self.sigma_unit not in ("absolute", "range"):
+            raise ValueError(f"sigma_unit must be absolute or range, got {self.sigma_unit!r}")
+        if not 0.0 <= self.full_share <= 1.0:
+            raise ValueError(f"full_share is a share of the training episodes, in [0, 1]; got {self.full_share}")
 
 
 class SigmaSchedule:
@@ -104,10 +113,14 @@ class DemoStartConfig:
     """Demo-start episodes whose success rate decides whether the start moves back."""
     min_success_rate: float = 0.2
     """The start moves back when the window's success rate is >= this."""
+    target_entropy: float | None = None
+    """SAC's target entropy from the moment the curriculum starts its episodes from the demo's first state (None: the agent's own throughout). A high target explores the demo's later moves; once the curriculum is done, a lower one makes the policy faster (docs/design.md)."""
 
     def __post_init__(self) -> None:
+        if self.target_entropy is not None and not math.isfinite(self.target_entropy):
+            raise ValueError(f"target_entropy must be a finite number, got {self.target_entropy}")
         if not (0.0 < self.probability <= 1.0):
-            raise ValueError(f"probability must be in (0, 1], got {self.probability}")
+            raise ValueError(f"probability is a share of the training episodes, in (0, 1] (0: no demo starts); got {self.probability}")
         if self.step < 1 or self.window_episodes < 1:
             raise ValueError(f"step and window_episodes must be >= 1, got {self.step} and {self.window_episodes}")
         if not 0.0 <= self.min_success_rate <= 1.0:

@@ -97,7 +97,7 @@ def check_model_file(path: Path, config: TrainConfig) -> None:
         what = f"--algo {' or '.join(trained)}" if trained else f"a {saved_module} policy"
         raise RunFileError(
             f"{str(path)!r} holds a model of {what}, but {CONFIG_FILE} says method {config.method!r} with algo "
-            f"{config.algo!r}: {CONFIG_FILE} was changed after training; put back the algo (and method) it was trained with"
+            f"{config.agent.algo!r}: {CONFIG_FILE} was changed after training; put back the algo (and method) it was trained with"
         )
 
 
@@ -127,12 +127,12 @@ def check_observations(model: Any, model_file: Path, config: TrainConfig, reward
     inner = getattr(model, "model", model)
     trained = _shapes(getattr(inner, "observation_space", None))
     method = get_method(config.method)
-    view = wrap_env(method, env, get_task(config.task).spec, rewarder, observe_waypoints=bool(config.observe_waypoints))
+    view = wrap_env(method, env, get_task(config.task).spec, rewarder, observe_waypoints=config.reward.observe_waypoints)
     given = _shapes(view.observation_space)
     if trained is not None and trained != given:
         raise RunFileError(
             f"{str(model_file)!r} takes observations of shape {trained}, and {config.task!r} with the settings of "
-            f"{CONFIG_FILE} (method {config.method!r}, observe_waypoints {str(config.observe_waypoints).lower()}) "
+            f"{CONFIG_FILE} (method {config.method!r}, observe_waypoints {str(config.reward.observe_waypoints).lower()}) "
             f"gives {given}: {CONFIG_FILE} was changed after training, or the task since; put back its settings, or {_AGAIN}"
         )
 
@@ -270,7 +270,8 @@ def _opened_run(folder: Path, *, best: bool, seed: int) -> Iterator[tuple[TrainC
     env = get_task(config.task).make_env(seed=seed)
     try:
         check_observations(model, model_file, config, rewarder, env)
-        env.set_sigma_unit(config.expansion_sigma_unit)
+        if config.expansion is not None:  # the trained sigma, in the unit it was trained in
+            env.set_sigma_unit(config.expansion.sigma_unit)
         yield config, model, demo, rewarder, sigma, finished, env
     finally:
         env.close()

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from wayex.methods import MethodSpec
+    from wayex.training.config import AgentSettings, TrainConfig
 
 ENTROPY_ALGORITHMS = ("sac", "tqc", "crossq")
 """The algorithms of :data:`wayex.methods.ALGORITHMS` that tune an entropy coefficient (``--ent-coef``, ``--target-entropy``)."""
@@ -20,67 +21,67 @@ CROSSQ_ADAM_BETAS = (0.5, 0.999)
 """CrossQ's Adam betas, which sb3-contrib sets only when the policy is given no ``optimizer_kwargs``."""
 
 
-def replay_capacity(config: Any) -> int:
+def replay_capacity(config: TrainConfig) -> int:
     """Rows of a run's replay buffer: ``buffer_size``, but no more than the run's budget needs."""
-    return min(config.buffer_size, config.steps)
+    return min(config.agent.buffer_size, config.steps)
 
 
-def network_architecture(config: Any) -> list[int] | dict[str, list[int]]:
+def network_architecture(agent: AgentSettings) -> list[int] | dict[str, list[int]]:
     """The policy's ``net_arch``: ``net_arch`` for actor and critics, unless the critics have their own width.
 
-    A config with a ``critic_net_arch`` (not None) gives the critics those layers and the actor
+    Settings with a ``critic_net_arch`` (not None) give the critics those layers and the actor
     ``net_arch``, as SB3's ``dict(pi=..., qf=...)``; CrossQ's paper trains a [2048, 2048] critic
     with a [256, 256] actor.
 
-    :param config: the run's :class:`~wayex.training.TrainConfig`.
+    :param agent: the run's agent settings.
     """
-    critic = getattr(config, "critic_net_arch", None)
-    if critic is None:
-        return list(config.net_arch)
-    return {"pi": list(config.net_arch), "qf": list(critic)}
+    if agent.critic_net_arch is None:
+        return list(agent.net_arch)
+    return {"pi": list(agent.net_arch), "qf": list(agent.critic_net_arch)}
 
 
-def algorithm_kwargs(method: MethodSpec, config: Any, algo: str) -> dict[str, Any]:
+def algorithm_kwargs(method: MethodSpec, config: TrainConfig, algo: str) -> dict[str, Any]:
     """Constructor arguments of the method's algorithm from a :class:`~wayex.training.TrainConfig`."""
+    agent = config.agent
     kwargs: dict[str, Any] = dict(
-        learning_rate=config.learning_rate,
+        learning_rate=agent.learning_rate,
         buffer_size=replay_capacity(config),
-        learning_starts=config.learning_starts,
-        batch_size=config.batch_size,
-        tau=config.tau,
-        gamma=config.gamma,
-        policy_kwargs={"net_arch": network_architecture(config)},
+        learning_starts=agent.learning_starts,
+        batch_size=agent.batch_size,
+        tau=agent.tau,
+        gamma=agent.gamma,
+        policy_kwargs={"net_arch": network_architecture(agent)},
         seed=config.seed,
-        device=config.device,
+        device=agent.device,
         verbose=0,
     )
     if algo == "crossq":
         # CrossQ has no target networks, so no Polyak coefficient to take
         del kwargs["tau"]
     if algo in ENTROPY_ALGORITHMS and not method.pretraining:
-        ent_coef: Any = config.ent_coef
+        ent_coef: Any = agent.ent_coef
         if not str(ent_coef).startswith("auto"):
             ent_coef = float(ent_coef)
         kwargs["ent_coef"] = ent_coef
-        if config.target_entropy is not None:
-            kwargs["target_entropy"] = float(config.target_entropy)
+        if agent.target_entropy is not None:
+            kwargs["target_entropy"] = float(agent.target_entropy)
     if method.uses_waypoints:
         kwargs.update(
-            target_mode=config.target,
-            waypoint_warmup_steps=config.waypoint_warmup_steps,
-            far_bootstrap=config.far_bootstrap,
+            target_mode=config.target.kind,
+            waypoint_warmup_steps=config.target.warmup_steps,
+            far_bootstrap=config.target.far_bootstrap,
         )
     if method.monte_carlo_target:
         from wayex.algorithms.mcac import MCReturnReplayBuffer
 
-        kwargs.update(replay_buffer_class=MCReturnReplayBuffer, replay_buffer_kwargs={"gamma": config.gamma})
+        kwargs.update(replay_buffer_class=MCReturnReplayBuffer, replay_buffer_kwargs={"gamma": agent.gamma})
     if method.pretraining:
-        kwargs.update(awac_lambda=config.awac_lambda, use_mcac=method.monte_carlo_target)
-    if getattr(config, "noise_color", 0.0) > 0:
+        kwargs.update(awac_lambda=agent.awac_lambda, use_mcac=method.monte_carlo_target)
+    if agent.noise_color > 0:
         from wayex.tasks.registry import get_task
 
-        kwargs.update(noise_color=config.noise_color, noise_sequence_length=get_task(config.task).spec.episode_length)
-    if getattr(config, "fast_update", False):
+        kwargs.update(noise_color=agent.noise_color, noise_sequence_length=get_task(config.task).spec.episode_length)
+    if agent.fast_update:
         from wayex.algorithms.fast_update import with_fused_adam
 
         if algo == "sac" and not method.pretraining:
@@ -98,6 +99,6 @@ def algorithm_kwargs(method: MethodSpec, config: Any, algo: str) -> dict[str, An
 
         kwargs.update(
             replay_buffer_class=HerReplayBuffer,
-            replay_buffer_kwargs={"n_sampled_goal": config.her_goals, "goal_selection_strategy": "future"},
+            replay_buffer_kwargs={"n_sampled_goal": agent.her_goals, "goal_selection_strategy": "future"},
         )
     return kwargs

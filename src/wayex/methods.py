@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -27,6 +27,9 @@ from wayex.method_building import (  # noqa: F401  (re-exported)
     replay_capacity,
 )
 from wayex.tasks.base import TaskSpec
+
+if TYPE_CHECKING:
+    from wayex.training.config import TrainConfig
 
 RewardKind = Literal["sparse", "dense", "waypoint"]
 ALGORITHMS = ("sac", "td3", "ddpg", "tqc", "crossq")
@@ -195,7 +198,7 @@ def model_class(method: MethodSpec, algo: str = "sac") -> type:
     return SAC
 
 
-def training_class(method: MethodSpec, config: Any) -> type:
+def training_class(method: MethodSpec, config: TrainConfig) -> type:
     """The class a run trains, saves and loads with: :func:`model_class`, or SB3's SAC's twin.
 
     ``--fast-update`` and ``--noise-color`` train the plain-SAC methods with
@@ -204,10 +207,11 @@ def training_class(method: MethodSpec, config: Any) -> type:
     started with rather than falling back to SB3's SAC.
 
     :param method: a registered method.
-    :param config: the run's :class:`~wayex.training.TrainConfig` (its ``algo``, ``fast_update`` and ``noise_color``).
+    :param config: the run's :class:`~wayex.training.TrainConfig` (its agent's ``algo``, ``fast_update`` and ``noise_color``).
     """
-    cls = model_class(method, config.algo)
-    if getattr(config, "fast_update", False) or getattr(config, "noise_color", 0.0) > 0:
+    agent = config.agent
+    cls = model_class(method, agent.algo)
+    if agent.fast_update or agent.noise_color > 0:
         from stable_baselines3 import SAC
 
         from wayex.algorithms.sac_loop import CriticTargetSAC
@@ -250,12 +254,12 @@ def goal_layout(method: MethodSpec, task: TaskSpec) -> Any:
     return task.goal_layout
 
 
-def check_task(method: MethodSpec, task: TaskSpec, config: Any) -> None:
+def check_task(method: MethodSpec, task: TaskSpec, config: TrainConfig) -> None:
     """Refuse a task / option combination the method cannot train on, before anything is written.
 
     :raises ConfigError: saying what to change.
     """
-    scale = getattr(config, "feature_scale", None)
+    scale = config.reward.feature_scale
     if scale is not None and method.uses_waypoints:
         if len(scale) != task.num_features:
             raise ConfigError(
@@ -266,14 +270,14 @@ def check_task(method: MethodSpec, task: TaskSpec, config: Any) -> None:
             raise ConfigError(f"--feature-scale weights must be finite and > 0, got {list(scale)}")
     if method.goal_conditioned:
         goal_layout(method, task)
-        if config.learning_starts <= task.episode_length:
+        if config.agent.learning_starts <= task.episode_length:
             raise ConfigError(
                 f"{method.name} relabels finished episodes only: --learning-starts must exceed the episode "
-                f"length of {task.task_id} ({task.episode_length}), got {config.learning_starts}"
+                f"length of {task.task_id} ({task.episode_length}), got {config.agent.learning_starts}"
             )
 
 
-def build_model(method: MethodSpec, config: Any, env: Any, demos: Sequence[Demonstration], *, tensorboard_log: str | None) -> Any:
+def build_model(method: MethodSpec, config: TrainConfig, env: Any, demos: Sequence[Demonstration], *, tensorboard_log: str | None) -> Any:
     """The method's model, with its buffer seeded and its pre-training done.
 
     :param method: a registered method.
@@ -284,22 +288,22 @@ def build_model(method: MethodSpec, config: Any, env: Any, demos: Sequence[Demon
     """
     cls = training_class(method, config)
     policy = "MultiInputPolicy" if method.goal_conditioned else "MlpPolicy"
-    kwargs = algorithm_kwargs(method, config, config.algo)
+    kwargs = algorithm_kwargs(method, config, config.agent.algo)
     if method.learns_from_demo_transitions:
         # room for the demo transitions next to the online ones: with --buffer-size >= --steps none is overwritten
         kwargs["buffer_size"] += sum(len(demo.actions) for demo in demos if demo.actions is not None)
-    if config.algo in ("td3", "ddpg"):
+    if config.agent.algo in ("td3", "ddpg"):
         from stable_baselines3.common.noise import NormalActionNoise
 
         size = int(np.prod(env.action_space.shape))
-        kwargs["action_noise"] = NormalActionNoise(np.zeros(size), np.full(size, config.action_noise))
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(size), np.full(size, config.agent.action_noise))
     model = cls(policy, env, tensorboard_log=tensorboard_log, **kwargs)
     if method.learns_from_demo_transitions:
         from wayex.algorithms.demo_transitions import add_demonstrations
 
         add_demonstrations(model.replay_buffer, demos, method=method.name)
-    if method.pretraining and config.pretrain_steps > 0:
-        model.pretrain(config.pretrain_steps)
+    if method.pretraining and config.agent.pretrain_steps > 0:
+        model.pretrain(config.agent.pretrain_steps)
     return model
 
 

@@ -1,9 +1,10 @@
 """Presets: named starting points for every ``wayex train`` setting.
 
-A run's settings are resolved in three layers, each over the one before: the preset, then (where
-the preset takes them) the task's own settings (``TaskSpec.train_defaults``), then what the user
-gave. ``wayex train TASK --preset paper --help-config`` prints every resolved setting and the layer
-it came from.
+A run's settings are resolved in three layers, each over the one before
+(:func:`wayex.training.settings.resolve_settings`): the preset, then (where the preset takes them)
+the task's own settings (``TaskSpec.train_defaults``), then what the user gave.
+``wayex train TASK --preset paper --help-config`` prints every resolved setting and the layer it
+came from.
 
 ``paper`` is the method exactly as the paper (Levy, Saini & Shrivastava) states it: Alg. 1's
 target, Eq. 2-3's uniform thresholds growing by eps = 0.001 after 10 misses with no cap or window,
@@ -20,17 +21,14 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Literal
-
-if TYPE_CHECKING:
-    from wayex.training.config import TrainConfig
+from typing import Any, Literal
 
 PresetName = Literal["wayex", "paper"]
 
 
 @dataclass(frozen=True, kw_only=True)
 class Preset:
-    """A named set of train settings (:class:`~wayex.training.TrainConfig` field names).
+    """A named set of train settings (by the names of :data:`wayex.training.settings.SETTINGS`).
 
     :param name: what ``--preset`` takes.
     :param description: one line for ``--help``.
@@ -51,7 +49,7 @@ PAPER_SETTINGS: dict[str, Any] = {
     "initial_threshold": 0.05,            # Eq. 2: no number in the paper; the library's reading (5 cm)
     "threshold_step_multiplier": 0.0,     # Eq. 2: one uniform threshold per waypoint
     "threshold_steps": "both",            # (unused with a multiplier of 0)
-    "threshold_growth": 0.001,            # §III-C: eps = 0.001
+    "threshold_growth": 0.001,            # §III-C: eps = 0.001 (the wayex preset: none, no growth)
     "misses_before_growth": 10,           # §III-C: after 10 consecutive misses
     "growth_window": None,                # §III-C: every miss counts
     "max_threshold_growth": None,         # §III-C: growth is not capped
@@ -98,61 +96,3 @@ def get_preset(name: str) -> Preset:
         return PRESETS[name]
     except KeyError:
         raise ValueError(f"unknown preset {name!r}; the presets are {', '.join(PRESETS)}") from None
-
-
-def setting_sources(config: TrainConfig) -> dict[str, str]:
-    """Where each resolved setting of ``config`` came from: ``given`` (the command line, or the
-    caller's ``given``), ``task <id>`` (the task's own settings), ``preset <name>`` or ``default``
-    (the library's, which the wayex preset keeps).
-
-    >>> from wayex.training import TrainConfig
-    >>> sources = setting_sources(TrainConfig(preset="paper", seed=3, given=("seed",)))
-    >>> sources["seed"], sources["batch_size"], sources["learning_rate"]
-    ('given', 'preset paper', 'default')
-
-    :param config: a resolved run configuration.
-    """
-    from dataclasses import fields
-
-    from wayex.errors import TaskError
-    from wayex.tasks import get_task
-
-    preset = get_preset(config.preset).settings
-    try:
-        task_settings = get_task(config.task).spec.train_defaults if config.task_defaults else {}
-    except TaskError:
-        task_settings = {}
-    sources: dict[str, str] = {}
-    for f in fields(config):
-        if f.name in ("given", "extra"):
-            continue
-        value = getattr(config, f.name)
-        if f.name in config.given:
-            sources[f.name] = "given"
-        elif f.name in task_settings and task_settings[f.name] == value:
-            sources[f.name] = f"task {config.task}"
-        elif f.name in preset and preset[f.name] == value:
-            sources[f.name] = f"preset {config.preset}"
-        else:
-            sources[f.name] = "default"
-    return sources
-
-
-def describe_settings(config: TrainConfig) -> str:
-    """Every resolved setting of ``config``, one per line, with where it came from.
-
-    >>> from wayex.training import TrainConfig
-    >>> text = describe_settings(TrainConfig(preset="paper"))
-    >>> [line for line in text.splitlines() if line.startswith("batch_size")]
-    ['batch_size                 2048                  preset paper']
-
-    :param config: a resolved run configuration.
-    """
-    sources = setting_sources(config)
-    values = config.to_dict()
-    lines = [f"{config.run_name}: {len(sources)} settings (preset {config.preset})"]
-    for name, source in sources.items():
-        value = values[name]
-        shown = "none" if value is None else format(value, "g") if isinstance(value, float) else str(value)
-        lines.append(f"{name:26s} {shown:21s} {source}")
-    return "\n".join(lines)

@@ -215,16 +215,16 @@ def test_with_fused_adam_keeps_the_callers_choices():
 
 def test_train_config_fast_update_reaches_every_sac_based_method(point_env):
     from wayex.methods import algorithm_kwargs, build_model, get_method
-    from wayex.training.config import TrainConfig
+    from wayex.training.settings import resolve_config
 
-    config = TrainConfig(fast_update=True, steps=100, net_arch=(8,))
+    config = resolve_config(fast_update=True, steps=100, net_arch=(8,))
     for name, algo, shared_loop in (("sac-sparse", "sac", True), ("sac-mcac", "sac", True), ("wayex", "sac", True),
                                     ("wayex", "td3", False), ("awac", "sac", False)):
         kwargs = algorithm_kwargs(get_method(name), config, algo)
         assert kwargs.get("fast_update", False) is shared_loop, (name, algo)
         # fused Adam is set in one place: by CriticTargetSAC for the shared loop, here for the others
         assert kwargs["policy_kwargs"].get("optimizer_kwargs") == (None if shared_loop else {"fused": True}), name
-    assert "optimizer_kwargs" not in algorithm_kwargs(get_method("wayex"), TrainConfig(steps=100), "sac")["policy_kwargs"]
+    assert "optimizer_kwargs" not in algorithm_kwargs(get_method("wayex"), resolve_config(steps=100), "sac")["policy_kwargs"]
     model = build_model(get_method("sac-sparse"), config, DummyVecEnv([lambda: point_env]), [], tensorboard_log=None)
     assert type(model) is CriticTargetSAC and model.fast_update
     assert model.policy_kwargs["optimizer_kwargs"] == {"fused": True}

@@ -23,13 +23,13 @@ from wayex.experiments.plots import UnequalSeedsWarning, curves, mean_curve, plo
 from wayex.experiments.report import _stratified_bootstrap, iqm_intervals, score_matrices, write_report  # noqa: E402
 from wayex.experiments.summary import collect_runs  # noqa: E402
 from wayex.io import write_yaml_atomic  # noqa: E402
-from wayex.training import TrainConfig  # noqa: E402
+from wayex.training import resolve_config  # noqa: E402
 from wayex.training.callbacks import EVAL_COLUMNS  # noqa: E402
 
 
 def make_run(root, task, method, seed, points, *, label=None, steps=None, finished=True):
     """A run folder as train() leaves it, with the given (timesteps, success_demo) evaluations."""
-    config = TrainConfig(task=task, method=method, seed=seed, steps=steps or points[-1][0],
+    config = resolve_config(task=task, method=method, seed=seed, steps=steps or points[-1][0],
                          extra={"label": label} if label else {})
     folder = root / f"{task}__{label or method}__s{seed}"
     folder.mkdir(parents=True)

@@ -26,9 +26,9 @@ def test_cells_are_named_deterministically_and_carry_their_settings(tmp_path):
     ]
     assert [c.name for c in spec.cells(tmp_path)] == [c.name for c in cells]
     rb = cells[2].config
-    assert (rb.demos, rb.batch_size, rb.eval_freq, rb.steps, rb.seed, rb.torch_threads) == (100, 64, 500, 1000, 0, 1)
-    assert cells[0].config.demos == 1  # WayEx learns from one state-only demo whatever `demos` says
-    assert Path(rb.out) == (tmp_path / cells[2].name).resolve() and rb.extra["label"] == "sac-rb-d100"
+    assert (rb.demo.count, rb.agent.batch_size, rb.eval.freq, rb.steps, rb.seed, rb.agent.torch_threads) == (100, 64, 500, 1000, 0, 1)
+    assert cells[0].config.demo.count == 1  # WayEx learns from one state-only demo whatever `demos` says
+    assert Path(rb.run.out) == (tmp_path / cells[2].name).resolve() and rb.extra["label"] == "sac-rb-d100"
 
 
 def test_what_a_sweep_names_beats_a_tasks_own_settings(tmp_path):
@@ -36,8 +36,8 @@ def test_what_a_sweep_names_beats_a_tasks_own_settings(tmp_path):
                         "methods": ["wayex", {"method": "sac-sparse", "demo_starts": 0.0}]})
     cells = spec.cells(tmp_path)
     wayex, sparse = (cell.config for cell in cells)
-    assert (wayex.steps, wayex.demo_starts) == (100_000, 0.5)  # assembly's own 150k steps do not replace the sweep's
-    assert (sparse.steps, sparse.demo_starts) == (100_000, 0.0)
+    assert (wayex.steps, wayex.demo_starts.probability) == (100_000, 0.5)  # assembly's own 150k steps do not replace the sweep's
+    assert (sparse.steps, sparse.demo_starts) == (100_000, None)
     # labels name the method as the sweep gives it, as on a task without its own --demo-starts
     assert [cell.label for cell in cells] == ["wayex-bound", "sac-sparse"]
     # an option that needs the task's --demo-starts to stand: the cell is made, under the run's own tag
@@ -50,7 +50,7 @@ def test_epochs_are_40k_steps_and_labels_name_the_folders(tmp_path):
     spec = parse_sweep({**data, "epochs": 0.5, "methods": [{"method": "wayex", "label": "ours", "target": "reward"}]})
     assert spec.steps == EPOCH_STEPS // 2
     cell = spec.cells(tmp_path)[0]
-    assert cell.name == "door-open__ours__s0" and cell.config.target == "reward"
+    assert cell.name == "door-open__ours__s0" and cell.config.target.kind == "reward"
 
 
 def test_smoke_shrinks_the_budget_and_keeps_its_own_root():
@@ -121,7 +121,7 @@ def test_a_fractional_batch_size_is_refused_when_read_not_when_the_cell_trains()
     ({"overrides": {"her_goals": 0}}, r"^overrides: her_goals: got 0; .*her_goals >= 1"),
     ({"overrides": 5}, r"^overrides: must be a mapping of `wayex train` options, got int$"),
     ({"overrides": ["eval_freq"]}, r"^overrides: must be a mapping of `wayex train` options, got list$"),
-    ({"overrides": {"given": ["eval_freq"]}}, r"^overrides: 'given' is set by the sweep itself"),
+    ({"overrides": {"given": ["eval_freq"]}}, r"^overrides: unknown option 'given'"),
     ({"methods": [{"method": "sac-sparse", "label": "s", "buffer_size": 0}]}, r"^methods: s: buffer_size must be >= 1, got 0$"),
     ({"methods": [{"method": "awac", "ent_coef": 0.1}]}, r"^methods: awac: ent_coef and target_entropy apply to SAC"),
     ({"smoke": {"overrides": {"net_arch": 64}}}, r"^smoke: overrides: net_arch must be a list of whole numbers, got 64$"),
@@ -142,7 +142,7 @@ def test_options_impossible_together_name_the_cell_and_the_keys():
 
 def test_a_number_for_a_text_option_is_its_text_as_on_the_command_line(tmp_path):
     cell = parse_sweep({**BASE, "methods": ["sac-sparse"], "overrides": {"ent_coef": 0.1}}).cells(tmp_path)[0]
-    assert cell.config.ent_coef == "0.1"
+    assert cell.config.agent.ent_coef == "0.1"
     check_config_types(cell.config.to_dict(), "config.yaml")  # so the run's config.yaml reads back
 
 
@@ -189,5 +189,5 @@ def test_the_three_paper_sweeps_are_bundled():
     names = {p.stem for p in SWEEPS.glob("*.yaml")}
     assert {"fig4_no_action_methods", "fig5_one_demo", "fig6_hundred_demos"} <= names
     fig6 = load_sweep(SWEEPS / "fig6_hundred_demos.yaml")
-    demos = {c.label: c.config.demos for c in fig6.cells(Path("."))}
+    demos = {c.label: c.config.demo.count for c in fig6.cells(Path("."))}
     assert demos["wayex-bound"] == 1 and all(n == 100 for label, n in demos.items() if label != "wayex-bound")

@@ -18,7 +18,7 @@ from wayex.experts.fetch import PickAndPlaceController, scripted_policy
 from wayex.experts.recording import rollout
 from wayex.tasks import get_task, make_env
 from wayex.tasks.fetch import GOAL, OBJECT, OBJECT_CLEARANCE, fetch_goal_reached, pick_and_place_features
-from wayex.training import TrainConfig, load_run, train
+from wayex.training import load_run, resolve_config, train
 from wayex.wrappers import GoalConditionedView
 
 pytestmark = pytest.mark.integration
@@ -188,7 +188,7 @@ def test_demo_record_cli_stores_two_demos_with_actions(tmp_path, capsys):
 
 @pytest.mark.parametrize("method", ["wayex", "her"])
 def test_trains_saves_and_loads(method, tmp_path):
-    result = train(TrainConfig(task=TASK, method=method, out=str(tmp_path / method), seed=1, **TINY))
+    result = train(resolve_config(task=TASK, method=method, out=str(tmp_path / method), seed=1, **TINY))
     assert [row["timesteps"] for row in result.evaluations] == [0, 150, 300]
     config, model, demo = load_run(result.run_dir)
     assert config.task == TASK and config.method == method and demo.task_id == TASK

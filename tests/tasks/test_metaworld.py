@@ -12,7 +12,7 @@ from wayex.experts import record_demos
 from wayex.experts.recording import load_expert_success, measure_expert
 from wayex.tasks import get_task, make_env, task_ids
 from wayex.tasks import metaworld as mw_tasks
-from wayex.training import TrainConfig, train
+from wayex.training import resolve_config, train
 
 pytestmark = pytest.mark.integration
 
@@ -161,7 +161,7 @@ def test_peg_never_turns_so_its_head_is_a_fixed_offset_from_the_grasp_point(rng)
 
 @pytest.mark.parametrize("task", PAPER_TASKS)
 def test_paper_task_trains_a_few_hundred_steps(task, tmp_path):
-    result = train(TrainConfig(task=task, steps=300, learning_starts=200, batch_size=32, net_arch=(32, 32),
+    result = train(resolve_config(task=task, steps=300, learning_starts=200, batch_size=32, net_arch=(32, 32),
                                eval_freq=300, eval_episodes=1, eval_full_episodes=1, progress=False, out=str(tmp_path / "run")))
     rows = list(csv.DictReader(open(result.run_dir / "evaluations.csv")))
     assert [int(r["timesteps"]) for r in rows] == [0, 300]

@@ -188,11 +188,11 @@ def test_record_two_demos_with_actions():
 
 
 def test_wayex_trains_a_few_hundred_steps_on_rs_lift_saves_and_loads(tmp_path):
-    from wayex.training import TrainConfig, load_run, train
+    from wayex.training import load_run, resolve_config, train
 
     tiny = dict(steps=300, learning_starts=100, waypoint_warmup_steps=50, eval_freq=150, eval_episodes=1, eval_full_episodes=1,
                 batch_size=32, net_arch=(32, 32), progress=False, buffer_size=1000)
-    result = train(TrainConfig(task="rs-lift", out=str(tmp_path / "run"), seed=1, **tiny))
+    result = train(resolve_config(task="rs-lift", out=str(tmp_path / "run"), seed=1, **tiny))
     assert [row["timesteps"] for row in result.evaluations] == [0, 150, 300]
     config, model, demo = load_run(result.run_dir)
     assert config.task == "rs-lift" and demo.task_id == "rs-lift" and demo.actions.shape[1] == 7

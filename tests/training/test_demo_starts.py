@@ -7,12 +7,13 @@ import json
 
 import numpy as np
 import pytest
+import yaml
 
 from wayex.cli import main
 from wayex.demo import Demonstration, load_demos, save_demos
 from wayex.errors import ConfigError, DemoError
 from wayex.experts import record_demos
-from wayex.training import TrainConfig, resume_run, train
+from wayex.training import resolve_config, resume_run, train
 from wayex.training.checkpoint import find_checkpoint
 
 TINY = dict(learning_starts=160, waypoint_warmup_steps=50, eval_freq=200, eval_episodes=1, eval_full_episodes=1, batch_size=32,
@@ -23,7 +24,7 @@ TINY = dict(learning_starts=160, waypoint_warmup_steps=50, eval_freq=200, eval_e
 def test_demo_start_episodes_move_the_start_back_are_not_counted_by_expansion_and_resume(tmp_path):
     out = tmp_path / "run"
     # every episode starts from a demo state, and every window of one episode moves the start back
-    config = TrainConfig(out=str(out), steps=400, seed=1, demo_starts=1.0, demo_start_window=1, demo_start_min_success=0.0,
+    config = resolve_config(out=str(out), steps=400, seed=1, demo_starts=1.0, demo_start_window=1, demo_start_min_success=0.0,
                          expansion_window=1, expansion_min_success=0.0, keep_checkpoint=True, **TINY)
     train(config)
     demo_states = load_demos(out / "demo.npz")[0].num_states
@@ -48,8 +49,8 @@ def test_the_cli_trains_with_demo_starts_and_saves_them_in_the_config(tmp_path):
     assert main(["train", "door-open", "--steps", "300", "--demo-starts", "0.5", "--demo-start-step", "3", "--out", str(out),
                  "--learning-starts", "160", "--eval-freq", "300", "--eval-episodes", "1", "--eval-full-episodes", "1", "--batch-size", "32",
                  "--net-arch", "32", "32", "--no-progress", "--torch-threads", "1"]) == 0
-    text = (out / "config.yaml").read_text()
-    assert "demo_starts: 0.5" in text and "demo_start_step: 3" in text
+    saved = yaml.safe_load((out / "config.yaml").read_text())
+    assert saved["demo_starts"]["probability"] == 0.5 and saved["demo_starts"]["step"] == 3
     assert (out / "model.zip").is_file()
 
 
@@ -59,10 +60,10 @@ def test_the_target_entropy_changes_once_the_curriculum_starts_from_the_demos_fi
 
     out = tmp_path / "run"
     # a step as long as the demo: the curriculum starts from state 0 at once
-    train(TrainConfig(out=str(out), steps=300, seed=1, demo_starts=1.0, demo_start_step=500, target_entropy=1.0,
+    train(resolve_config(out=str(out), steps=300, seed=1, demo_starts=1.0, demo_start_step=500, target_entropy=1.0,
                       demo_start_target_entropy=-3.0, **TINY))
     assert SAC.load(out / "model.zip", device="cpu").target_entropy == -3.0
-    assert "demo_start_target_entropy: -3.0" in (out / "config.yaml").read_text()
+    assert yaml.safe_load((out / "config.yaml").read_text())["demo_starts"]["target_entropy"] == -3.0
 
 
 def test_the_demo_start_entropy_callback_waits_for_the_demos_first_state():
@@ -85,15 +86,15 @@ def test_the_demo_start_entropy_callback_waits_for_the_demos_first_state():
 
 def test_demo_starts_are_refused_where_they_cannot_work(tmp_path):
     with pytest.raises(ConfigError, match="only the Meta-World tasks"):
-        TrainConfig(task="pick-and-place", demo_starts=0.5)
-    with pytest.raises(ConfigError, match=r"in \[0, 1\]"):
-        TrainConfig(demo_starts=1.5)
+        resolve_config(task="pick-and-place", demo_starts=0.5)
+    with pytest.raises(ConfigError, match=r"--demo-starts is a share of the training episodes, in \(0, 1\] \(0: no demo starts\)"):
+        resolve_config(demo_starts=1.5)
     with pytest.raises(ConfigError, match="--demo-start-step"):
-        TrainConfig(demo_starts=0.5, demo_start_step=0)
-    with pytest.raises(ConfigError, match="give --demo-starts too"):
-        TrainConfig(demo_start_target_entropy=-4.0)
+        resolve_config(demo_starts=0.5, demo_start_step=0)
+    with pytest.raises(ConfigError, match="--demo-start-target-entropy shapes a part that is off: turn it on with --demo-starts"):
+        resolve_config(demo_start_target_entropy=-4.0)
     with pytest.raises(ConfigError, match="--algo sac, tqc or crossq with --ent-coef auto"):
-        TrainConfig(demo_starts=0.5, demo_start_target_entropy=-4.0, ent_coef="0.1")
+        resolve_config(demo_starts=0.5, demo_start_target_entropy=-4.0, ent_coef="0.1")
 
 
 @pytest.mark.integration
@@ -103,7 +104,7 @@ def test_a_demo_file_without_simulator_states_is_refused_before_anything_is_writ
     save_demos(tmp_path / "bare.npz", [bare])
     out = tmp_path / "run"
     with pytest.raises(DemoError, match="simulator states.*wayex demo record door-open"):
-        train(TrainConfig(out=str(out), steps=300, demo=str(tmp_path / "bare.npz"), demo_starts=0.5, **TINY))
+        train(resolve_config(out=str(out), steps=300, demo=str(tmp_path / "bare.npz"), demo_starts=0.5, **TINY))
     assert not out.exists()
     np.testing.assert_array_equal(bare.states, recorded.states)
 

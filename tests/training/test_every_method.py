@@ -9,7 +9,7 @@ import yaml
 from wayex.evaluate import evaluate_run
 from wayex.methods import method_names
 from wayex.tasks import get_task, task_ids
-from wayex.training import TrainConfig, load_run, train
+from wayex.training import load_run, resolve_config, train
 
 pytestmark = pytest.mark.integration
 
@@ -49,12 +49,12 @@ def demo_files(tmp_path_factory):
 @pytest.mark.parametrize(("task", "case"), CASES, ids=lambda c: c if isinstance(c, str) else "-".join(map(str, c.values())))
 def test_trains_saves_and_loads(task, case, tmp_path, demo_files):
     budget = tiny_budget(task)
-    result = train(TrainConfig(task=task, demo=demo_files(task), out=str(tmp_path / "run"), seed=2, **{**budget, **case}))
+    result = train(resolve_config(task=task, demo=demo_files(task), out=str(tmp_path / "run"), seed=2, **{**budget, **case}))
     assert [row["timesteps"] for row in result.evaluations] == [0, budget["steps"]]
     config, model, demo = load_run(result.run_dir)
     assert config.method == case["method"] and demo.task_id == task
     saved = yaml.safe_load((result.run_dir / "config.yaml").read_text())
-    assert saved["learning_starts"] == budget["learning_starts"] and saved["algo"] == case.get("algo", "sac")
+    assert saved["agent"]["learning_starts"] == budget["learning_starts"] and saved["agent"]["algo"] == case.get("algo", "sac")
     action, _ = model.predict(np.zeros(demo.observations.shape[1], dtype=np.float32), deterministic=True)
     assert action.shape == (demo.actions.shape[1],) and np.all(np.abs(action) <= 1.0)
     report = evaluate_run(result.run_dir, episodes=1, seed=0)
@@ -72,7 +72,7 @@ def test_the_cli_trains_wayex_on_crossq_and_resumes_it(tmp_path):
             "--buffer-size", "2000", "--keep-checkpoint", "--torch-threads", "1", "--no-progress"]
     assert main(["train", "door-open", *args]) == 0
     saved = yaml.safe_load((out / "config.yaml").read_text())
-    assert saved["algo"] == "crossq" and saved["net_arch"] == [32, 32]
+    assert saved["agent"]["algo"] == "crossq" and saved["agent"]["net_arch"] == [32, 32]
     _, policy, _ = load_run(out)
     model = getattr(policy, "model", policy)  # a task that observes its waypoint score wraps the model
     assert isinstance(model, WayExCrossQ) and model.policy_delay == 3
@@ -90,7 +90,7 @@ def test_demo_methods_start_with_every_demo_transition_in_the_buffer(name):
     from wayex.methods import build_model, get_method, wrap_env
     from wayex.tasks import get_task
 
-    config = TrainConfig(method=name, demos=2, **{**TINY, "pretrain_steps": 20})
+    config = resolve_config(method=name, demos=2, **{**TINY, "pretrain_steps": 20})
     demos = record_demos("door-open", episodes=2, seed=0)
     entry = get_task("door-open")
     method = get_method(name)
@@ -117,7 +117,7 @@ def test_td3_and_ddpg_explore_with_gaussian_action_noise():
     entry, method = get_task("door-open"), get_method("wayex")
     demo = record_demos("door-open", episodes=1, seed=0)[0]
     for algo in ("td3", "ddpg"):
-        config = TrainConfig(algo=algo, action_noise=0.2, **TINY)
+        config = resolve_config(algo=algo, action_noise=0.2, **TINY)
         env = DummyVecEnv([lambda: Monitor(wrap_env(method, entry.make_env(seed=0), entry.spec, build_rewarder(config, demo)))])
         model = build_model(method, config, env, [demo], tensorboard_log=None)
         assert isinstance(model.action_noise, NormalActionNoise)
@@ -133,7 +133,7 @@ def test_a_noise_color_without_sac_sampling_noise_is_refused(kwargs, message):
     from wayex.errors import ConfigError
 
     with pytest.raises(ConfigError, match=message):
-        TrainConfig(**{**TINY, **kwargs})
+        resolve_config(**{**TINY, **kwargs})
 
 
 def test_a_colored_noise_run_trains_saves_its_color_and_loads_back(tmp_path):
@@ -142,19 +142,19 @@ def test_a_colored_noise_run_trains_saves_its_color_and_loads_back(tmp_path):
     from wayex.methods import get_method, training_class
 
     out = tmp_path / "pink"
-    train(TrainConfig(out=str(out), noise_color=1.0, seed=0, **{**TINY, "steps": 250, "eval_freq": 250}))
-    assert yaml.safe_load((out / "config.yaml").read_text())["noise_color"] == 1.0
+    train(resolve_config(out=str(out), noise_color=1.0, seed=0, **{**TINY, "steps": 250, "eval_freq": 250}))
+    assert yaml.safe_load((out / "config.yaml").read_text())["agent"]["noise_color"] == 1.0
     _, model, _ = load_run(out)
     assert isinstance(model.model, WayExSAC) and model.model.noise_color == 1.0
     assert model.model.noise_sequence_length == get_task("door-open").spec.episode_length
     # the plain-SAC baselines train on the shared loop, which has the colored sampling
-    assert training_class(get_method("sac-sparse"), TrainConfig(method="sac-sparse", noise_color=1.0, **TINY)) is CriticTargetSAC
+    assert training_class(get_method("sac-sparse"), resolve_config(method="sac-sparse", noise_color=1.0, **TINY)) is CriticTargetSAC
 
 
 def test_colored_noise_samples_dict_observations_for_her(tmp_path):
     # HER's goal view observes a dict: the colored action goes through SB3's own obs_to_tensor
     out = tmp_path / "her"
-    train(TrainConfig(out=str(out), method="her", noise_color=1.0, seed=0, **{**tiny_budget("door-open"), "eval_freq": 400, "steps": 400}))
+    train(resolve_config(out=str(out), method="her", noise_color=1.0, seed=0, **{**tiny_budget("door-open"), "eval_freq": 400, "steps": 400}))
     _, policy, _ = load_run(out)
     assert policy.model.noise_color == 1.0 and policy.model._colored_noise is None  # loaded: drawn anew
     assert policy.model.num_timesteps == 400
@@ -171,5 +171,5 @@ def test_a_state_only_demo_is_refused_for_a_method_that_needs_actions_before_any
     save_demos(tmp_path / "states.npz", [demo])
     out = tmp_path / "run"
     with pytest.raises(DemoError, match="sac-rb needs demonstrations with observations and actions"):
-        train(TrainConfig(method="sac-rb", demo=str(tmp_path / "states.npz"), out=str(out), **TINY))
+        train(resolve_config(method="sac-rb", demo=str(tmp_path / "states.npz"), out=str(out), **TINY))
     assert not out.exists()

@@ -14,7 +14,7 @@ import yaml
 
 from wayex.cli import main
 from wayex.errors import RunFolderError
-from wayex.training import TrainConfig
+from wayex.training import resolve_config
 from wayex.training.folder import LOCK_FILE, RunFolder, check_run_dir
 from wayex.training.plots import read_evaluations
 
@@ -54,7 +54,7 @@ def test_a_run_into_a_locked_folder_is_refused_at_once_with_the_owners_pid(tmp_p
         assert (out / LOCK_FILE).read_text() == "424242\n"
 
         # a resume into it too, before anything is read or written
-        (out / "config.yaml").write_text(yaml.safe_dump(TrainConfig(steps=200).to_dict(), sort_keys=False))
+        (out / "config.yaml").write_text(yaml.safe_dump(resolve_config(steps=200).to_dict(), sort_keys=False))
         before = _files(out)
         assert main(["train", "--resume", str(out)]) == 2
         assert "in use by process 424242" in capsys.readouterr().err
@@ -78,7 +78,7 @@ def test_a_stale_lock_of_a_killed_run_is_reported_and_taken_over(tmp_path, capsy
         folder.write_json("summary.json", {})
     assert sorted(p.name for p in out.iterdir()) == ["summary.json"]  # released: the lock file goes
     with pytest.raises(RunFolderError, match="already exists and is not empty"):
-        check_run_dir(TrainConfig(out=str(out)))
+        check_run_dir(resolve_config(out=str(out)))
 
 
 def test_a_refused_claim_and_a_discard_leave_what_was_there(tmp_path):
@@ -133,7 +133,7 @@ def test_a_run_whose_checks_fail_writes_nothing_and_the_corrected_command_is_not
             assert out.is_dir() and not any(out.iterdir())  # it was there before the run: it stays, empty
         else:
             assert not (tmp_path / "new").exists()  # made by the run: removed with what it wrote
-        check_run_dir(TrainConfig(out=str(out)))  # the corrected command finds the folder free
+        check_run_dir(resolve_config(out=str(out)))  # the corrected command finds the folder free
 
 
 @pytest.mark.integration

@@ -22,7 +22,7 @@ from wayex.cli import main
 from wayex.demo import load_demos, save_demos
 from wayex.errors import RunFolderError
 from wayex.tasks.base import TaskEnv
-from wayex.training import TrainConfig, resume_run, train
+from wayex.training import TrainConfig, resolve_config, resume_run, train
 from wayex.training.callbacks import CheckpointCallback, EvaluationCallback
 from wayex.training.checkpoint import (
     BUFFER_FILE, CHECKPOINT_DIR, MANIFEST_FILE, PARTIAL_PREFIX, PREVIOUS_DIR, capture_rng, find_checkpoint, recover_partial,
@@ -180,7 +180,7 @@ def test_ctrl_c_saves_a_checkpoint_exits_cleanly_and_the_run_resumes(tmp_path):
 @pytest.mark.integration
 def test_a_run_killed_before_its_first_checkpoint_starts_again_in_its_folder(tmp_path):
     out = tmp_path / "run"
-    train(TrainConfig(out=str(out), steps=400, seed=1, **TINY))
+    train(resolve_config(out=str(out), steps=400, seed=1, **TINY))
     (out / "summary.json").unlink()  # as if killed before any checkpoint (a finished run keeps none)
     header, first, *_ = (out / "evaluations.csv").read_text().splitlines(keepends=True)
     (out / "evaluations.csv").write_text(header + first)  # and so before any evaluation past step 0
@@ -205,7 +205,7 @@ def test_resume_refuses_a_folder_without_a_run(tmp_path):
 
 def test_checkpoint_freq_must_not_be_negative():
     with pytest.raises(ValueError, match="--checkpoint-freq"):
-        TrainConfig(checkpoint_freq=-1)
+        resolve_config(checkpoint_freq=-1)
 
 
 def _crash_at_the_final_rename(monkeypatch):
@@ -267,7 +267,7 @@ def _stop_after(monkeypatch, step: int) -> None:
 def test_a_resumed_run_starts_its_first_episode_at_the_restored_sigma_and_placement(tmp_path, monkeypatch):
     out = tmp_path / "run"
     # sigma grows after every episode (150 steps): it is 0.02 at the stop
-    config = TrainConfig(out=str(out), steps=400, seed=2, expansion_window=1, expansion_min_success=0.0,
+    config = resolve_config(out=str(out), steps=400, seed=2, expansion_window=1, expansion_min_success=0.0,
                          expansion_sigma_step=0.01, checkpoint_freq=0, **TINY)
     with monkeypatch.context() as patch:
         _stop_after(patch, 320)
@@ -311,7 +311,7 @@ def test_a_fast_update_sac_run_resumes_and_loads_with_the_fast_update(tmp_path, 
     import wayex.training.assemble as assemble_module
 
     out = tmp_path / "run"
-    config = TrainConfig(out=str(out), method="sac-sparse", fast_update=True, steps=240, seed=0, expansion=False,
+    config = resolve_config(out=str(out), method="sac-sparse", fast_update=True, steps=240, seed=0, expansion=False,
                          **{**TINY, "eval_freq": 120})
     with monkeypatch.context() as patch:
         _stop_after(patch, 180)
@@ -344,7 +344,7 @@ def test_a_double_interrupt_in_the_first_evaluation_writes_a_summary_and_closes_
     monkeypatch.setattr(EvaluationCallback, "_evaluate", interrupted)
     out = tmp_path / "run"
     with pytest.raises(KeyboardInterrupt, match="--resume"):
-        train(TrainConfig(out=str(out), demo=str(tmp_path / "demo.npz"), steps=400, seed=0, **TINY))
+        train(resolve_config(out=str(out), demo=str(tmp_path / "demo.npz"), steps=400, seed=0, **TINY))
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] is True and summary["final_success_demo"] is None and summary["wall_time_s"] is None
     assert len(set(closed)) == 2  # the training env and the evaluation env
@@ -355,7 +355,7 @@ def test_a_double_interrupt_in_the_first_evaluation_writes_a_summary_and_closes_
 
     monkeypatch.setattr(assemble_module, "build_model", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("no model")))
     with pytest.raises(RuntimeError, match="no model"):
-        train(TrainConfig(out=str(tmp_path / "other"), demo=str(tmp_path / "demo.npz"), steps=400, seed=0, **TINY))
+        train(resolve_config(out=str(tmp_path / "other"), demo=str(tmp_path / "demo.npz"), steps=400, seed=0, **TINY))
     assert len(set(closed)) == 1  # the training env: the evaluation env was not made yet
 
 
@@ -364,7 +364,7 @@ def test_train_resume_keeps_the_runs_progress_setting_unless_a_flag_is_given(tmp
 
     from wayex.io import write_yaml_atomic
 
-    write_yaml_atomic(tmp_path / "config.yaml", TrainConfig(progress=False).to_dict())
+    write_yaml_atomic(tmp_path / "config.yaml", resolve_config(progress=False).to_dict())
     calls = []
 
     class Result:
@@ -373,7 +373,7 @@ def test_train_resume_keeps_the_runs_progress_setting_unless_a_flag_is_given(tmp
 
     monkeypatch.setattr(wayex.training, "resume_run",
                         lambda folder, progress, steps, keep_checkpoint: calls.append(progress) or Result())
-    monkeypatch.setattr(wayex.training, "train", lambda config: calls.append(config.progress) or Result())
+    monkeypatch.setattr(wayex.training, "train", lambda config: calls.append(config.run.progress) or Result())
     assert main(["train", "--resume", str(tmp_path)]) == 0
     assert main(["train", "--resume", str(tmp_path), "--progress"]) == 0
     assert main(["train", "door-open"]) == 0
@@ -384,7 +384,7 @@ def test_train_resume_keeps_the_runs_progress_setting_unless_a_flag_is_given(tmp
 @pytest.mark.integration
 def test_a_finished_run_that_kept_its_checkpoint_trains_on_to_a_larger_budget(tmp_path):
     out = tmp_path / "run"
-    train(TrainConfig(out=str(out), steps=400, seed=1, keep_checkpoint=True, **TINY))
+    train(resolve_config(out=str(out), steps=400, seed=1, keep_checkpoint=True, **TINY))
     checkpoint = find_checkpoint(out)
     assert checkpoint is not None and checkpoint.timesteps == 400  # the finished run's own state
     first_buffer = load_from_pkl(checkpoint.path / BUFFER_FILE)
@@ -394,7 +394,7 @@ def test_a_finished_run_that_kept_its_checkpoint_trains_on_to_a_larger_budget(tm
     assert main(["train", "--resume", str(out), "--steps", "300"]) == 2  # not above the 400 steps trained
     assert main(["train", "--resume", str(out), "--steps", "0"]) == 2
     assert main(["train", "--resume", str(out), "--steps", "300", "--no-keep-checkpoint"]) == 2
-    assert yaml.safe_load((out / "config.yaml").read_text())["keep_checkpoint"] is True  # a refused resume changes nothing
+    assert yaml.safe_load((out / "config.yaml").read_text())["run"]["keep_checkpoint"] is True  # a refused resume changes nothing
     assert main(["train", "--resume", str(out), "--steps", "600", *TINY_ARGS[-1:]]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["timesteps"] == 600 and summary["interrupted"] is False and summary["resumed_from_step"] == 400
@@ -415,7 +415,7 @@ def test_a_finished_run_that_kept_its_checkpoint_trains_on_to_a_larger_budget(tm
 @pytest.mark.integration
 def test_an_interrupted_run_can_be_given_a_larger_budget_and_lose_its_checkpoint_at_the_end(tmp_path):
     out = tmp_path / "run"
-    train(TrainConfig(out=str(out), steps=400, seed=1, keep_checkpoint=True, **TINY))
+    train(resolve_config(out=str(out), steps=400, seed=1, keep_checkpoint=True, **TINY))
     summary = json.loads((out / "summary.json").read_text())
     (out / "summary.json").write_text(json.dumps({**summary, "interrupted": True}))  # as a Ctrl-C at step 400 leaves it
     result = resume_run(out, steps=600, keep_checkpoint=False)
@@ -443,7 +443,7 @@ def test_best_files_from_an_evaluation_the_resume_drops_are_removed(tmp_path):
 def interrupted_run(tmp_path_factory):
     """A run stopped at step 320 of 400 (as by Ctrl-C), its checkpoint of step 320 in place."""
     out = tmp_path_factory.mktemp("interrupted") / "run"
-    config = TrainConfig(out=str(out), steps=400, seed=3, checkpoint_freq=0, **TINY)
+    config = resolve_config(out=str(out), steps=400, seed=3, checkpoint_freq=0, **TINY)
     with pytest.MonkeyPatch.context() as patch:
         _stop_after(patch, 320)
         with pytest.raises(KeyboardInterrupt):
@@ -594,8 +594,12 @@ def test_a_checkpoint_carries_a_checksum_per_file_and_resume_refuses_one_that_fa
 
 
 def _edit_config(folder: Path, **changes: object) -> None:
+    """Change settings (by their flat names) in a run's config.yaml, as a hand edit would."""
+    from wayex.training.settings import with_settings
+
     path = folder / "config.yaml"
-    path.write_text(yaml.safe_dump({**yaml.safe_load(path.read_text()), **changes}, sort_keys=False))
+    edited = with_settings(TrainConfig.from_dict(yaml.safe_load(path.read_text())), **changes)
+    path.write_text(yaml.safe_dump(edited.to_dict(), sort_keys=False))
 
 
 @pytest.mark.integration
@@ -618,6 +622,38 @@ def test_a_resume_refuses_a_config_yaml_changed_since_its_checkpoint_naming_the_
     _edit_config(out, learning_rate=0.0003, batch_size=32, keep_checkpoint=True, progress=False)
     assert resume_run(out).resumed_from_step == 320
     assert find_checkpoint(out).timesteps == 400  # keep_checkpoint, as config.yaml now says
+
+
+@pytest.mark.integration
+def test_a_run_of_the_flat_config_layout_resumes_and_still_refuses_a_changed_setting(interrupted_run, tmp_path):
+    """A run started by a wayex of config.yaml's version 1 (one flat mapping, in its config.yaml and
+    in its checkpoint's copy) resumes with what it trained with."""
+    import hashlib
+
+    from wayex.training.checkpoint import CONFIG_COPY_FILE
+    from wayex.training.settings import flatten
+
+    out = tmp_path / "run"
+    shutil.copytree(interrupted_run, out)
+    trained = TrainConfig.from_dict(yaml.safe_load((out / "config.yaml").read_text()))
+    flat = {**flatten(trained), "task_defaults": True}
+    (out / "config.yaml").write_text(yaml.safe_dump(flat, sort_keys=False))
+    copy = out / CHECKPOINT_DIR / CONFIG_COPY_FILE
+    copy.write_text(json.dumps(flat))
+    manifest_path = out / CHECKPOINT_DIR / MANIFEST_FILE
+    manifest = json.loads(manifest_path.read_text())
+    manifest["files"][CONFIG_COPY_FILE] = copy.stat().st_size
+    manifest["sha256"][CONFIG_COPY_FILE] = hashlib.sha256(copy.read_bytes()).hexdigest()
+    manifest_path.write_text(json.dumps(manifest))
+    assert TrainConfig.from_dict(flat) == trained  # the flat file reads as the run's own config
+
+    (out / "config.yaml").write_text(yaml.safe_dump({**flat, "batch_size": 64}, sort_keys=False))
+    with pytest.raises(RunFolderError, match="batch_size 32 -> 64"):
+        resume_run(out)
+    (out / "config.yaml").write_text(yaml.safe_dump(flat, sort_keys=False))
+    assert resume_run(out).resumed_from_step == 320
+    assert [r["timesteps"] for r in _rows(out)] == [0, 200, 400]
+    assert TrainConfig.from_dict(yaml.safe_load((out / "config.yaml").read_text())) == trained
 
 
 @pytest.mark.integration

@@ -10,7 +10,8 @@ import yaml
 from wayex.algorithms import WayExSAC
 from wayex.errors import RunFolderError
 from wayex.evaluate import evaluate_run
-from wayex.training import TrainConfig, load_run, train
+from wayex.training import TrainConfig, load_run, resolve_config, train
+from wayex.training.settings import SETTINGS, flatten
 
 pytestmark = pytest.mark.integration
 
@@ -21,7 +22,7 @@ TINY = dict(steps=300, learning_starts=100, waypoint_warmup_steps=50, eval_freq=
 @pytest.fixture(scope="module")
 def wayex_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs") / "wayex"
-    result = train(TrainConfig(out=str(out), seed=1, **TINY))
+    result = train(resolve_config(out=str(out), seed=1, **TINY))
     return result
 
 
@@ -40,7 +41,8 @@ def test_run_folder_has_every_output(wayex_run):
     summary = json.loads((wayex_run.run_dir / "summary.json").read_text())
     assert summary["final_eval_best_waypoint"] == int(rows[-1]["eval_best_waypoint"])
     config = yaml.safe_load((wayex_run.run_dir / "config.yaml").read_text())
-    assert config["target"] == "bound" and config["batch_size"] == 32 and config["net_arch"] == [32, 32]
+    assert config["schema_version"] == 2 and config["target"]["kind"] == "bound"
+    assert config["agent"]["batch_size"] == 32 and config["agent"]["net_arch"] == [32, 32]
 
 
 def test_model_loads_with_the_class_and_the_run_loads_back(wayex_run):
@@ -69,7 +71,7 @@ def test_rewarder_state_is_saved_and_restorable(wayex_run):
 def test_a_run_folder_is_never_overwritten(wayex_run):
     before = (wayex_run.run_dir / "model.zip").read_bytes()
     with pytest.raises(RunFolderError, match="already exists"):
-        train(TrainConfig(out=str(wayex_run.run_dir), **TINY))
+        train(resolve_config(out=str(wayex_run.run_dir), **TINY))
     assert (wayex_run.run_dir / "model.zip").read_bytes() == before
 
 
@@ -143,13 +145,13 @@ def test_a_run_without_a_best_policy_says_so(wayex_run, tmp_path):
 
 @pytest.mark.parametrize("method, target", [("wayex", "paper"), ("sac-sparse", "bound")])
 def test_other_methods_train(tmp_path, method, target):
-    result = train(TrainConfig(out=str(tmp_path / method), method=method, target=target, **TINY))
+    result = train(resolve_config(out=str(tmp_path / method), method=method, target=target, **TINY))
     assert (result.run_dir / "model.zip").is_file()
 
 
 def test_same_seed_same_run(tmp_path):
-    first = train(TrainConfig(out=str(tmp_path / "a"), **{**TINY, "steps": 200, "eval_freq": 200}))
-    second = train(TrainConfig(out=str(tmp_path / "b"), **{**TINY, "steps": 200, "eval_freq": 200}))
+    first = train(resolve_config(out=str(tmp_path / "a"), **{**TINY, "steps": 200, "eval_freq": 200}))
+    second = train(resolve_config(out=str(tmp_path / "b"), **{**TINY, "steps": 200, "eval_freq": 200}))
     a = WayExSAC.load(first.run_dir / "model.zip", device="cpu")
     b = WayExSAC.load(second.run_dir / "model.zip", device="cpu")
     for pa, pb in zip(a.policy.parameters(), b.policy.parameters()):
@@ -163,10 +165,10 @@ def test_the_full_share_reaches_the_training_env_and_not_the_evaluations(tmp_pat
     shares: list[tuple[int, float]] = []
     original = TaskEnv.set_full_share
     monkeypatch.setattr(TaskEnv, "set_full_share", lambda self, share: shares.append((id(self), share)) or original(self, share))
-    train(TrainConfig(out=str(tmp_path / "run"), expansion_full_share=0.5, **{**TINY, "steps": 200, "eval_freq": 200}))
+    train(resolve_config(out=str(tmp_path / "run"), expansion_full_share=0.5, **{**TINY, "steps": 200, "eval_freq": 200}))
     assert [share for _, share in shares] == [0.5]  # one env, the training one: evaluations keep their placements
     with pytest.raises(ConfigError, match="expansion-full-share"):
-        TrainConfig(expansion_full_share=1.2)
+        resolve_config(expansion_full_share=1.2)
 
 
 def test_feature_scale_overrides_the_tasks_weights_and_a_wrong_length_is_refused_before_anything_is_written(tmp_path):
@@ -175,14 +177,14 @@ def test_feature_scale_overrides_the_tasks_weights_and_a_wrong_length_is_refused
     from wayex.training.run import build_rewarder
 
     weights = (1.0, 1.0, 1.0, 2.0, 2.0, 2.0, 0.5)
-    config = TrainConfig(feature_scale=weights, **TINY)
+    config = resolve_config(feature_scale=weights, **TINY)
     demo = load_demos(wayex_demo_file(tmp_path))[0]
     np.testing.assert_array_equal(build_rewarder(config, demo).feature_scale, weights)
-    np.testing.assert_array_equal(build_rewarder(TrainConfig(**TINY), demo).feature_scale,
+    np.testing.assert_array_equal(build_rewarder(resolve_config(**TINY), demo).feature_scale,
                                   (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.02))  # door-open's own
     out = tmp_path / "run"
     with pytest.raises(ConfigError, match="--feature-scale gives 2 weights; door-open has 7 features"):
-        train(TrainConfig(feature_scale=(1.0, 2.0), out=str(out), demo=wayex_demo_file(tmp_path), **TINY))
+        train(resolve_config(feature_scale=(1.0, 2.0), out=str(out), demo=wayex_demo_file(tmp_path), **TINY))
     assert not out.exists()
 
 
@@ -199,7 +201,7 @@ def wayex_demo_file(folder) -> str:
 def test_a_run_that_observes_waypoints_evaluates_on_the_task_envs_own_observations(tmp_path):
     from wayex.wrappers import WaypointObservationPolicy
 
-    config = TrainConfig(out=str(tmp_path / "run"), observe_waypoints=True, **{**TINY, "steps": 200, "eval_freq": 200})
+    config = resolve_config(out=str(tmp_path / "run"), observe_waypoints=True, **{**TINY, "steps": 200, "eval_freq": 200})
     result = train(config)
     _, model, _ = load_run(result.run_dir)
     assert isinstance(model, WaypointObservationPolicy)
@@ -212,83 +214,81 @@ def test_observing_waypoints_needs_a_waypoint_method():
     from wayex.errors import ConfigError
 
     with pytest.raises(ConfigError, match="--observe-waypoints needs a waypoint rewarder"):
-        TrainConfig(method="sac-sparse", observe_waypoints=True)
+        resolve_config(method="sac-sparse", observe_waypoints=True)
+
+
+def _setting(name: str, **given) -> object:
+    return flatten(resolve_config(**given))[name]
 
 
 def test_a_task_can_set_sacs_entropy_target_and_the_option_overrides_it():
-    assert TrainConfig(task="pick-and-place").target_entropy == -2.0  # Fetch's own (tasks/fetch.py)
-    assert TrainConfig(task="pick-and-place", method="sac-sparse").target_entropy == -2.0  # every SAC method alike
-    assert TrainConfig(task="pick-and-place", target_entropy=-4.0).target_entropy == -4.0
-    assert TrainConfig(task="pick-and-place", algo="td3").target_entropy is None  # TD3 has no entropy term
-    assert TrainConfig(task="door-open").target_entropy is None  # SB3's -dim(action)
-    assert TrainConfig(task="pick-and-place", target_entropy=None, given=("target_entropy",)).target_entropy is None
-    assert TrainConfig(task="pick-and-place", ent_coef="0.1").target_entropy is None  # no tuned coefficient to aim
-    again = TrainConfig.from_dict(TrainConfig(task="pick-and-place").to_dict())
-    assert again.target_entropy == -2.0
-    sb3s = TrainConfig.from_dict(TrainConfig(task="pick-and-place", target_entropy=None, given=("target_entropy",)).to_dict())
-    assert sb3s.target_entropy is None  # a run that ran at SB3's target resumes at it
+    assert _setting("target_entropy", task="pick-and-place") == -2.0  # Fetch's own (tasks/fetch.py)
+    assert _setting("target_entropy", task="pick-and-place", method="sac-sparse") == -2.0  # every SAC method alike
+    assert _setting("target_entropy", task="pick-and-place", target_entropy=-4.0) == -4.0
+    assert _setting("target_entropy", task="pick-and-place", algo="td3") is None  # TD3 has no entropy term
+    assert _setting("target_entropy", task="door-open") is None  # SB3's -dim(action)
+    assert _setting("target_entropy", task="pick-and-place", target_entropy=None) is None  # given: SB3's
+    assert _setting("target_entropy", task="pick-and-place", ent_coef="0.1") is None  # no tuned coefficient to aim
+    again = TrainConfig.from_dict(resolve_config(task="pick-and-place").to_dict())
+    assert again.agent.target_entropy == -2.0
+    sb3s = TrainConfig.from_dict(resolve_config(task="pick-and-place", target_entropy=None).to_dict())
+    assert sb3s.agent.target_entropy is None  # a run that ran at SB3's target resumes at it
 
 
 def test_a_task_starts_from_its_own_train_settings_and_the_user_overrides_them():
-    config = TrainConfig(task="rs-lift")
-    assert (config.near_window, config.inside_progress, config.target_entropy) == (5, 1.0, 0.0)  # tasks/robosuite.py
-    assert TrainConfig(task="rs-lift", inside_progress=0.5, near_window=2).inside_progress == 0.5
-    assert TrainConfig(task="rs-lift", near_window=2).near_window == 2
-    library = TrainConfig(task="rs-lift", task_defaults=False)
-    assert (library.near_window, library.inside_progress, library.target_entropy) == (None, 0.0, None)
-    assert TrainConfig(task="door-open").near_window is None  # a task without its own settings
-    again = TrainConfig.from_dict(config.to_dict())
-    assert (again.near_window, again.inside_progress) == (5, 1.0)
-    older = {key: value for key, value in library.to_dict().items() if key != "task_defaults"}
-    assert TrainConfig.from_dict(older).near_window is None  # a config.yaml from before task defaults ran without them
+    config = flatten(resolve_config(task="rs-lift"))
+    assert (config["near_window"], config["inside_progress"], config["target_entropy"]) == (5, 1.0, 0.0)  # tasks/robosuite.py
+    assert _setting("inside_progress", task="rs-lift", inside_progress=0.5, near_window=2) == 0.5
+    assert _setting("near_window", task="rs-lift", near_window=2) == 2
+    library = flatten(resolve_config(task="rs-lift", task_defaults=False))
+    assert (library["near_window"], library["inside_progress"], library["target_entropy"]) == (None, 0.0, None)
+    assert _setting("near_window", task="door-open") is None  # a task without its own settings
+    again = TrainConfig.from_dict(resolve_config(task="rs-lift").to_dict())
+    assert (again.reward.near.window, again.reward.inside.progress) == (5, 1.0)
+    older = {key: value for key, value in library.items() if key != "task_defaults"}  # version 1, flat
+    assert TrainConfig.from_dict(older).reward.near.window is None  # a config.yaml from before task defaults ran without them
 
 
 def test_a_setting_given_keeps_its_value_even_at_the_librarys_default():
     from wayex.errors import ConfigError
 
-    assert TrainConfig(task="rs-lift", inside_progress=0.0).inside_progress == 1.0  # not given: the task's
-    given = TrainConfig(task="rs-lift", inside_progress=0.0, given=("inside_progress",))
-    assert given.inside_progress == 0.0 and given.near_window == 5
-    assert "given" not in given.to_dict()
-    assert TrainConfig.from_dict(given.to_dict()).inside_progress == 0.0  # config.yaml holds what the run ran with
-    paper = TrainConfig(task="assembly", demo_starts=0.0, steps=100_000, given=("demo_starts", "steps"))
-    assert TrainConfig.from_dict(paper.to_dict()) == paper and (paper.demo_starts, paper.steps) == (0.0, 100_000)
-    with pytest.raises(ConfigError, match="given: demo_start are not train settings"):
-        TrainConfig(task="assembly", given=("demo_start",))
-    with pytest.raises(ConfigError, match="given: demo_start are not train settings"):
-        TrainConfig(task="assembly", task_defaults=False, given=("demo_start",))
+    given = resolve_config(task="rs-lift", inside_progress=0.0)  # rs-lift's own: 1.0
+    assert given.reward.inside is None and given.reward.near.window == 5
+    assert TrainConfig.from_dict(given.to_dict()) == given  # config.yaml holds what the run ran with
+    paper = resolve_config(task="assembly", demo_starts=0.0, steps=100_000)
+    assert TrainConfig.from_dict(paper.to_dict()) == paper and (paper.demo_starts, paper.steps) == (None, 100_000)
+    with pytest.raises(ConfigError, match="demo_start is not a train setting"):
+        resolve_config(task="assembly", demo_start=0.5)
 
 
 def test_assembly_starts_half_its_training_episodes_from_demo_states():
     for method in ("wayex", "sac-sparse"):  # the start distribution is the same for every method
-        config = TrainConfig(task="assembly", method=method)
-        assert (config.demo_starts, config.steps) == (0.5, 150_000)
-    assert TrainConfig(task="assembly").run_name == "assembly__wayex-bound-ds0.5__s0"
-    assert TrainConfig(task="assembly", task_defaults=False).demo_starts == 0.0
+        config = resolve_config(task="assembly", method=method)
+        assert (config.demo_starts.probability, config.steps) == (0.5, 150_000)
+    assert resolve_config(task="assembly").run_name == "assembly__wayex-bound-ds0.5__s0"
+    assert resolve_config(task="assembly", task_defaults=False).demo_starts is None
 
 
 def test_a_tasks_entropy_settings_reach_only_runs_with_a_tuned_entropy_coefficient(monkeypatch):
     import dataclasses
 
-    import wayex.training.config as config_module
-    from wayex.tasks import get_task
+    import wayex.tasks
 
-    spec = dataclasses.replace(get_task("assembly").spec, train_defaults={
+    entry = wayex.tasks.get_task("assembly")
+    spec = dataclasses.replace(entry.spec, train_defaults={
         "demo_starts": 0.5, "target_entropy": 0.0, "demo_start_target_entropy": -4.0})
-    monkeypatch.setattr(config_module, "_task_spec", lambda task: spec)
-    sac = TrainConfig(task="assembly")
-    assert (sac.target_entropy, sac.demo_start_target_entropy) == (0.0, -4.0)
+    monkeypatch.setattr(wayex.tasks, "get_task", lambda task: dataclasses.replace(entry, spec=spec))
+    sac = flatten(resolve_config(task="assembly"))
+    assert (sac["target_entropy"], sac["demo_start_target_entropy"]) == (0.0, -4.0)
     for run in (dict(algo="td3"), dict(method="awac"), dict(ent_coef="0.1")):  # each would refuse the entropy settings
-        config = TrainConfig(task="assembly", **run)
-        assert (config.demo_starts, config.target_entropy, config.demo_start_target_entropy) == (0.5, None, None), run
+        config = flatten(resolve_config(task="assembly", **run))
+        assert (config["demo_starts"], config["target_entropy"], config["demo_start_target_entropy"]) == (0.5, None, None), run
 
 
 def test_every_tasks_train_defaults_are_train_settings():
-    from dataclasses import fields
-
     from wayex.tasks import get_task, task_ids
 
-    names = {f.name for f in fields(TrainConfig)}
+    names = set(SETTINGS)
     for task in task_ids():
         assert set(get_task(task).spec.train_defaults) <= names, task
-        TrainConfig(task=task)  # and valid ones
+        resolve_config(task=task)  # and valid ones

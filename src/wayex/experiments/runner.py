@@ -20,6 +20,7 @@ from typing import Any, Literal
 from wayex.errors import ConfigError
 from wayex.experiments.sweep import Cell, SweepSpec, check_tasks
 from wayex.training.config import TrainConfig
+from wayex.training.settings import flatten
 
 Status = Literal["trained", "resumed", "skipped", "failed", "interrupted"]
 Engine = Literal["local", "ray"]
@@ -68,7 +69,7 @@ def config_differences(saved: TrainConfig, wanted: TrainConfig) -> list[str]:
     :param saved: the config in the folder.
     :param wanted: the cell's.
     """
-    a, b = saved.to_dict(), wanted.to_dict()
+    a, b = flatten(saved), flatten(wanted)
     return [f"{key}: {a.get(key)!r} -> {b.get(key)!r}" for key in sorted(set(a) | set(b))
             if key not in COMPARED_IGNORES and a.get(key) != b.get(key)]
 

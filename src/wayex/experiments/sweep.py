@@ -33,6 +33,7 @@ from typing import Any
 from wayex.errors import ConfigError
 from wayex.experiments.sweep_checks import SET_BY_SWEEP, check_options, refusal
 from wayex.training.config import TrainConfig
+from wayex.training.settings import resolve_config, with_settings
 
 EPOCH_STEPS = 40_000
 """Env steps per epoch, as in the paper (§IV)."""
@@ -85,7 +86,7 @@ class Cell:
     :param task: task id.
     :param label: the method entry's label (figures group runs by it).
     :param seed: the run's seed (and its demo's placement seed).
-    :param config: the complete :class:`~wayex.training.TrainConfig`; ``config.out`` is the run folder.
+    :param config: the complete :class:`~wayex.training.TrainConfig`; ``config.run.out`` is the run folder.
     """
 
     name: str
@@ -97,8 +98,8 @@ class Cell:
     @property
     def run_dir(self) -> Path:
         """The cell's run folder."""
-        assert self.config.out is not None
-        return Path(self.config.out)
+        assert self.config.run.out is not None
+        return Path(self.config.run.out)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -203,16 +204,13 @@ class SweepSpec:
                     values: dict[str, Any] = {"torch_threads": 1, "progress": False, **self.overrides, **entry.options}
                     values.update(task=task, method=entry.method, seed=seed, steps=self.steps,
                                   demos=self.demos if method.learns_from_demo_transitions else 1)
-                    if "net_arch" in values:
-                        values["net_arch"] = tuple(values["net_arch"])
-                    # what the sweep names is given, so a task's own settings do not replace it
-                    given = (*self.overrides, *entry.options, "steps")
                     try:
-                        config = TrainConfig(**values, given=given)
+                        # what the sweep names is given, so a task's own settings do not replace it
+                        config = resolve_config(**values)
                         # the label names the method as the sweep gives it, the same on every task (one
                         # task's own --demo-starts would otherwise split a method's cells across labels);
                         # (where what the sweep gives needs the task's settings to stand: the run's own tag)
-                        label = entry.label or _method_tag(values, given, fallback=config)
+                        label = entry.label or _method_tag(values, fallback=config)
                     except (ValueError, TypeError) as error:
                         # each name the sweep gives, with the key that gives it (a method's options win)
                         sources = {"demos": self.origins.get("demos", "demos"),
@@ -226,10 +224,7 @@ class SweepSpec:
                             f"methods: two entries give the cell folder {name!r}; give them distinct labels (label: ...)"
                         )
                     names.add(name)
-                    config = dataclasses.replace(
-                        config, out=str(base / name),
-                        extra={"sweep": self.name, "cell": name, "label": label},
-                    )
+                    config = with_settings(config, out=str(base / name), extra={"sweep": self.name, "cell": name, "label": label})
                     cells.append(Cell(name=name, task=task, label=label, seed=seed, config=config))
         return cells
 
@@ -251,15 +246,14 @@ def _budget(data: Mapping[str, Any], *, where: str) -> int:
     return int(steps)
 
 
-def _method_tag(values: dict[str, Any], given: tuple[str, ...], *, fallback: TrainConfig) -> str:
+def _method_tag(values: dict[str, Any], *, fallback: TrainConfig) -> str:
     """The run name's method tag of a cell as the sweep gives it, without its task's own settings.
 
     :param values: the cell's settings.
-    :param given: the names the sweep gives.
     :param fallback: the cell's config, whose tag is taken where the settings need the task's to stand.
     """
     try:
-        return TrainConfig(**values, given=given, task_defaults=False).run_name.split("__")[1]
+        return resolve_config(**values, task_defaults=False).run_name.split("__")[1]
     except ValueError:  # ConfigError too
         return fallback.run_name.split("__")[1]
 

@@ -3,18 +3,17 @@ and, for a cell whose settings TrainConfig refuses, which of the sweep's keys ar
 
 from __future__ import annotations
 
-import dataclasses
 import re
 from collections.abc import Mapping
 from typing import Any
 
 from wayex.errors import ConfigError
-from wayex.training.config import TrainConfig
 from wayex.training.config_file import setting_type_error
+from wayex.training.settings import RESOLUTION_KEYS, SETTINGS, resolve_config
 
-SET_BY_SWEEP = frozenset({"task", "method", "seed", "steps", "demos", "out", "extra", "given"})
-"""TrainConfig fields that a sweep sets per cell: not allowed in ``overrides`` or method options."""
-_TRAIN_FIELDS = {f.name for f in dataclasses.fields(TrainConfig)}
+SET_BY_SWEEP = frozenset({"task", "method", "seed", "steps", "demos", "out", "extra"})
+"""Settings that a sweep sets per cell: not allowed in ``overrides`` or method options."""
+_TRAIN_FIELDS = set(SETTINGS) | set(RESOLUTION_KEYS)
 
 
 def check_options(options: Any, *, where: str) -> dict[str, Any]:
@@ -81,7 +80,7 @@ def refusal(error: Exception, *, values: Mapping[str, Any], sources: Mapping[str
     fixed = {key: value for key, value in values.items() if key not in options}
     for key in options:
         try:
-            TrainConfig(**fixed, **{key: values[key]}, given=(key, "steps"))
+            resolve_config(**fixed, **{key: values[key]})
         except (ValueError, TypeError) as alone:
             if _as_keys(" ".join(str(alone).split())) != message:
                 continue

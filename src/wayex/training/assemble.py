@@ -57,7 +57,7 @@ class Run:
     checkpointer: CheckpointCallback = field(init=False)
 
     def __post_init__(self) -> None:
-        self.checkpointer = CheckpointCallback(save=self.save_checkpoint, every=self.config.checkpoint_freq,
+        self.checkpointer = CheckpointCallback(save=self.save_checkpoint, every=self.config.run.checkpoint_freq,
                                                evaluation=self.evaluation)
 
     @property
@@ -105,26 +105,27 @@ def save_latest(folder: RunFolder, *, model: Any, rewarder: WaypointRewarder | N
 
 
 def resolve_demos(config: TrainConfig) -> tuple[Demonstration, list[Demonstration]]:
-    """The demonstrations a run uses, loaded from ``config.demo`` or recorded now.
+    """The demonstrations a run uses, loaded from ``config.demo.path`` or recorded now.
 
     :param config: the run's config.
-    :return: the one that gives the start/goal (and WayEx's waypoints), and the ``config.demos``
+    :return: the one that gives the start/goal (and WayEx's waypoints), and the ``config.demo.count``
         that the methods learning from demo transitions read.
     """
     spec = get_task(config.task).spec
-    wanted = config.demos if get_method(config.method).learns_from_demo_transitions else 1
-    if config.demo is None:
-        seed = config.seed if config.demo_seed is None else config.demo_seed
-        demos = record_demos(config.task, episodes=max(wanted, config.demo_index + 1), seed=seed)
+    settings = config.demo
+    wanted = settings.count if get_method(config.method).learns_from_demo_transitions else 1
+    if settings.path is None:
+        seed = config.seed if settings.seed is None else settings.seed
+        demos = record_demos(config.task, episodes=max(wanted, settings.index + 1), seed=seed)
     else:
-        demos = load_demos(config.demo, task_id=config.task, feature_names=spec.feature_names)
-        if config.demo_index >= len(demos):
-            raise DemoError(f"{config.demo!r} holds {len(demos)} demonstrations; --demo-index {config.demo_index} is out of range")
+        demos = load_demos(settings.path, task_id=config.task, feature_names=spec.feature_names)
+        if settings.index >= len(demos):
+            raise DemoError(f"{settings.path!r} holds {len(demos)} demonstrations; --demo-index {settings.index} is out of range")
         if len(demos) < wanted:
-            raise DemoError(f"{config.demo!r} holds {len(demos)} demonstrations; --demos {wanted} asks for more")
-    demo = demos[config.demo_index]
+            raise DemoError(f"{settings.path!r} holds {len(demos)} demonstrations; --demos {wanted} asks for more")
+    demo = demos[settings.index]
     if demo.placement is None:
-        raise DemoError(f"{config.demo or 'the recorded demo'}: demonstration {config.demo_index} has no start/goal placement, which training needs")
+        raise DemoError(f"{settings.path or 'the recorded demo'}: demonstration {settings.index} has no start/goal placement, which training needs")
     return demo, demos[:wanted]
 
 
@@ -155,7 +156,7 @@ def build_rewarder(config: TrainConfig, demo: Demonstration) -> WaypointRewarder
     """
     spec = get_task(config.task).spec
     reward_config = config.waypoint_reward_config(episode_length=spec.episode_length)
-    scale = config.feature_scale if config.feature_scale is not None else spec.feature_scale
+    scale = config.reward.feature_scale if config.reward.feature_scale is not None else spec.feature_scale
     return WaypointRewarder(demo_features=demo.states, config=reward_config, feature_scale=np.array(scale, dtype=np.float64))
 
 
@@ -171,7 +172,7 @@ def eval_policy(model: Any, method: Any, spec: Any, config: TrainConfig, rewarde
     """
     if method.goal_conditioned:
         return FlatObservationPolicy(model, spec.goal_layout)
-    if config.observe_waypoints:
+    if config.reward.observe_waypoints:
         if rewarder is None:
             raise ValueError("observe_waypoints needs the run's rewarder")
         return WaypointObservationPolicy(model, rewarder, env.unwrapped.features)
@@ -198,7 +199,7 @@ def load_checkpoint_model(checkpoint: Checkpoint, method: Any, config: TrainConf
     """
     cls = training_class(method, config)  # the class train() built: --fast-update's CriticTargetSAC included
     # force_reset (SB3's default with an env): the env starts a new episode, see docs/design.md
-    model = cls.load(checkpoint.path / ckpt.MODEL_FILE, env=vec_env, device=config.device)
+    model = cls.load(checkpoint.path / ckpt.MODEL_FILE, env=vec_env, device=config.agent.device)
     # load() reseeds the model and asks the vec env to reseed its env at the next reset (SB3's
     # set_random_seed): that reset would replace the placement and np_random generators that
     # restore_rng puts back, so the first episode after a resume draws from the restored ones
@@ -227,7 +228,7 @@ def assemble(
     entry = get_task(config.task)
     spec = entry.spec
     method = get_method(config.method)
-    _check_device(config.device)
+    _check_device(config.agent.device)
     if own_demos:
         demos = run_demos(folder.path, config.task)
         demo = demos[0]
@@ -243,16 +244,14 @@ def assemble(
             action_dim=int(np.prod(train_env.action_space.shape)), method=method.name,
         )
     curricula = build_curricula(config, demo, train_env)  # refuses a demo without simulator states
-    if config.torch_threads is not None:
-        th.set_num_threads(config.torch_threads)
+    if config.agent.torch_threads is not None:
+        th.set_num_threads(config.agent.torch_threads)
     train_env.set_placement("demo", demo.placement)
-    train_env.set_sigma_unit(config.expansion_sigma_unit)
-    train_env.set_full_share(config.expansion_full_share)
     rewarder = build_rewarder(config, demo) if method.uses_waypoints else None
     task_view: Any = train_env
     for curriculum in curricula:
         task_view = curriculum.wrap_env(task_view)
-    wrapped = wrap_env(method, task_view, spec, rewarder, observe_waypoints=config.observe_waypoints)
+    wrapped = wrap_env(method, task_view, spec, rewarder, observe_waypoints=config.reward.observe_waypoints)
     vec_env = DummyVecEnv([lambda: Monitor(wrapped)])
     if checkpoint is None:
         vec_env.seed(config.seed)
@@ -266,7 +265,8 @@ def assemble(
 
     eval_env = entry.make_env(seed=config.seed + 1)
     closing.callback(eval_env.close)
-    eval_env.set_sigma_unit(config.expansion_sigma_unit)
+    if config.expansion is not None:  # the evaluations at sigma place as the training episodes do
+        eval_env.set_sigma_unit(config.expansion.sigma_unit)
 
     def save_best(row: dict[str, float]) -> None:
         # best.json last: it names the evaluation that the files beside it belong to, so it goes only
@@ -280,11 +280,11 @@ def assemble(
         eval_env=eval_env,
         policy=eval_policy(model, method, spec, config, rewarder, eval_env),
         run_dir=folder.path,
-        eval_freq=config.eval_freq,
-        episodes=config.eval_episodes,
+        eval_freq=config.eval.freq,
+        episodes=config.eval.episodes,
         demo_placement=demo.placement,
         schedule=schedule,
-        deterministic=config.eval_deterministic,
+        deterministic=config.eval.deterministic,
         seed=config.seed * 1_000_003 + 17,
         title=f"{config.run_name}",
         on_evaluation=lambda: save_latest(folder, model=model, rewarder=rewarder, curricula=curricula),
@@ -292,9 +292,9 @@ def assemble(
         rewarder=rewarder if rewarder is not None else build_rewarder(config, demo),
         on_best=save_best,
         demo_starts=starts,
-        full_episodes=config.eval_full_episodes,
+        full_episodes=config.eval.full_episodes,
     )
-    progress = ProgressCallback(config.steps, schedule, enabled=config.progress, demo_starts=starts)
+    progress = ProgressCallback(config.steps, schedule, enabled=config.run.progress, demo_starts=starts)
     run = Run(
         config=config, folder=folder, demo=demo, demos=demos, own_demos=own_demos, task_env=train_env.unwrapped,
         rewarder=rewarder, curricula=curricula, model=model, checkpoint=checkpoint, evaluation=evaluation, progress=progress,

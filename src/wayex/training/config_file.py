@@ -1,15 +1,14 @@
 """Reading a run folder's ``config.yaml`` back, refusing a damaged or hand-edited one in one line.
 
 ``TrainConfig.from_dict`` trusts its input's types: a string where a number belongs, or an int
-where a list belongs, only fails deep in ``TrainConfig.__post_init__`` (a ``TypeError`` about
-``<``) or, worse, later in training or loading. Each key is checked here against the type the
-dataclass field declares, so that the message names the file and the setting.
+where a list belongs, only fails deep in a part's checks (a ``TypeError`` about ``<``) or, worse,
+later in training or loading. Each key is checked here against the type its field declares (the
+flat settings' types for a file of version 1), so that the message names the file and the setting.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import types
 import typing
 from pathlib import Path
@@ -17,16 +16,11 @@ from typing import Any, Literal
 
 from wayex.errors import RunFileError, RunFolderError, WayexError
 from wayex.training.config import TrainConfig
+from wayex.training.config_migration import is_version_1
+from wayex.training.settings import RESOLUTION_KEYS, setting_types
 
 _RESTORE = ("it holds the settings the run was trained with, which its model and state depend on: "
             "put back the value `wayex train` wrote, or train the run again")
-
-
-@functools.cache
-def _field_types() -> dict[str, Any]:
-    """Each TrainConfig field's declared type (resolved: config.py postpones its annotations)."""
-    hints = typing.get_type_hints(TrainConfig)
-    return {f.name: hints[f.name] for f in dataclasses.fields(TrainConfig)}
 
 
 def _describe(hint: Any) -> str:
@@ -108,23 +102,48 @@ def _looks_numeric(text: str) -> bool:
 
 
 def setting_type_error(key: str, value: Any) -> str | None:
-    """What is wrong with a value read from YAML for the TrainConfig field ``key``, or None if its type fits.
+    """What is wrong with a value read from YAML for the setting ``key``, or None if its type fits.
 
     Shared with the sweep files' ``overrides`` and method options, so that both say it the same way.
 
     >>> setting_type_error("net_arch", 256), setting_type_error("net_arch", [64, 64])
     ('net_arch must be a list of whole numbers, got 256', None)
 
-    :param key: a TrainConfig field name.
+    :param key: a setting (:data:`wayex.training.settings.SETTINGS`) or ``task_defaults``.
     :param value: the value as ``yaml.safe_load`` gives it.
-    :raises KeyError: if ``key`` is not a TrainConfig field (callers refuse unknown keys first, in their own words).
+    :raises KeyError: if ``key`` is no setting (callers refuse unknown keys first, in their own words).
     """
-    hint = _field_types()[key]
+    hint = bool if key == "task_defaults" else setting_types()[key]
     return None if _fits(value, hint) else f"{key} must be {_describe(hint)}, got {_shown(value)}"
 
 
+def _tree_error(data: Any, cls: type, where: str) -> str | None:
+    """What is wrong with a config.yaml's tree (version 2) against the dataclass ``cls``, or None."""
+    hints = typing.get_type_hints(cls)
+    declared = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(str(key) for key in data if key not in declared and not (cls is TrainConfig and key == "schema_version"))
+    if unknown:
+        names = ", ".join(f"{where}{key}" for key in unknown)
+        return f"{names} {'is not a setting' if len(unknown) == 1 else 'are not settings'} of this wayex version"
+    for key, value in data.items():
+        if key == "schema_version":
+            continue
+        hint = hints[key]
+        part = next((arg for arg in (hint, *typing.get_args(hint)) if dataclasses.is_dataclass(arg)), None)
+        if part is not None and (value is not None or hint is part):
+            if not isinstance(value, dict):
+                return f"{where}{key} must be a mapping of its settings, got {_shown(value)}"
+            problem = _tree_error(value, part, f"{where}{key}.")
+            if problem is not None:
+                return problem
+        elif not _fits(value, hint):
+            return f"{where}{key} must be {_describe(hint)}, got {_shown(value)}"
+    return None
+
+
 def check_config_types(data: Any, path: str | Path) -> None:
-    """Refuse a config.yaml's contents unless each key is a TrainConfig field with a value of its declared type.
+    """Refuse a config.yaml's contents unless each key is a setting with a value of its declared type
+    (version 1: the flat settings; version 2: the config's tree).
 
     :param data: what ``yaml.safe_load`` made of the file.
     :param path: the file, for the message.
@@ -133,8 +152,13 @@ def check_config_types(data: Any, path: str | Path) -> None:
     where = str(path)
     if not isinstance(data, dict):
         raise RunFileError(f"{where!r} holds {_shown(data)}, not the mapping of settings `wayex train` writes; {_RESTORE}")
-    declared = _field_types()
-    unknown = sorted(str(key) for key in data if key not in declared)
+    if not is_version_1(data):
+        problem = _tree_error(data, TrainConfig, "")
+        if problem is not None:
+            raise RunFileError(f"{where!r}: {problem}; {_RESTORE}")
+        return
+    declared = setting_types()
+    unknown = sorted(str(key) for key in data if key not in declared and key not in RESOLUTION_KEYS)
     if unknown:
         raise RunFileError(
             f"{where!r}: {', '.join(unknown)} {'is not a setting' if len(unknown) == 1 else 'are not settings'} of this "

@@ -69,11 +69,14 @@ class KnowledgeExpansion:
         self._env: gym.Env | None = None
 
     def wrap_env(self, env: gym.Env) -> gym.Env:
-        """Nothing to wrap: sigma is the task env's own; it is set now, as the next reset reads it.
+        """Nothing to wrap: sigma, its unit and the full-distribution share are the task env's own;
+        they are set now, as the next reset reads them.
 
         :param env: the training task env.
         """
         self._env = env
+        self._env.unwrapped.set_sigma_unit(self.schedule.config.sigma_unit)  # type: ignore[attr-defined]
+        self._env.unwrapped.set_full_share(self.schedule.config.full_share)  # type: ignore[attr-defined]
         self._set_sigma()
         return env
 
@@ -107,17 +110,16 @@ class DemoStarts:
     :param config: the curriculum's constants.
     :param demo: the run's demonstration, with its simulator states.
     :param seed: seed of the wrapper's draws.
-    :param target_entropy: SAC's target entropy once the start is the demo's first state (None: unchanged).
     """
 
     state_key = "demo_starts"
     state_file: str | None = None
 
-    def __init__(self, *, config: DemoStartConfig, demo: Demonstration, seed: int, target_entropy: float | None = None) -> None:
+    def __init__(self, *, config: DemoStartConfig, demo: Demonstration, seed: int) -> None:
         self.schedule = DemoStartSchedule(config, num_states=demo.num_states)
         self.demo = demo
         self.seed = seed
-        self.target_entropy = target_entropy
+        self.target_entropy = config.target_entropy
         self.wrapper: DemoStartWrapper | None = None
 
     def wrap_env(self, env: gym.Env) -> gym.Env:
@@ -154,14 +156,15 @@ def _demo_starts(config: TrainConfig, demo: Demonstration, env: Any) -> DemoStar
 
     :raises DemoError: if the demo cannot give the env its states.
     """
-    if config.demo_starts <= 0:
+    starts = config.demo_starts
+    if starts is None:
         return None
     probe = env.simulator_state()
     if probe is None:
         raise ConfigError(f"--demo-starts: {config.task!r} cannot restore a simulator state (the Meta-World tasks can)")
     if demo.simulator_states is None:
         raise DemoError(
-            f"--demo-starts {config.demo_starts:g} (given, or the task's own: `wayex tasks`) needs the demo's "
+            f"--demo-starts {starts.probability:g} (given, or the task's own: `wayex tasks`) needs the demo's "
             f"simulator states, and this demo (source {demo.source!r}) has none: record one with "
             f"`wayex demo record {config.task}`, leave --demo out to record it, or give --demo-starts 0 to train without it"
         )
@@ -170,11 +173,7 @@ def _demo_starts(config: TrainConfig, demo: Demonstration, env: Any) -> DemoStar
             f"--demo-starts: the demo's simulator states have {demo.simulator_states.shape[1]} entries, "
             f"{config.task!r} has {probe.size}: it was recorded on another task or version; record it again"
         )
-    starts = DemoStartConfig(
-        probability=config.demo_starts, step=config.demo_start_step,
-        window_episodes=config.demo_start_window, min_success_rate=config.demo_start_min_success,
-    )
-    return DemoStarts(config=starts, demo=demo, seed=config.seed + 2, target_entropy=config.demo_start_target_entropy)
+    return DemoStarts(config=starts, demo=demo, seed=config.seed + 2)
 
 
 def build_curricula(config: TrainConfig, demo: Demonstration, env: Any) -> list[Curriculum]:
@@ -186,11 +185,8 @@ def build_curricula(config: TrainConfig, demo: Demonstration, env: Any) -> list[
     :raises DemoError: if ``--demo-starts`` is on and the demo cannot give the env its states.
     """
     curricula: list[Curriculum] = []
-    if config.expansion:
-        curricula.append(KnowledgeExpansion(config=ExpansionConfig(
-            window_episodes=config.expansion_window, min_success_rate=config.expansion_min_success,
-            sigma_step=config.expansion_sigma_step,
-        )))
+    if config.expansion is not None:
+        curricula.append(KnowledgeExpansion(config=config.expansion))
     starts = _demo_starts(config, demo, env)
     if starts is not None:
         curricula.append(starts)

@@ -242,7 +242,7 @@ def run_dir_of(config: Any) -> Path:
 
     :param config: a :class:`~wayex.training.config.TrainConfig`.
     """
-    return Path(config.out) if config.out else Path("runs") / config.run_name
+    return Path(config.run.out) if config.run.out else Path("runs") / config.run_name
 
 
 def check_run_dir(config: Any) -> Path:

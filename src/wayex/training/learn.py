@@ -232,11 +232,11 @@ def _finish(run: Run, *, interrupted: bool) -> dict[str, Any]:
         "wall_time_s": last.get("wall_time"),
         "resumed_from_step": run.checkpoint.timesteps if run.checkpoint is not None else None,
     }
-    if not interrupted and config.keep_checkpoint:
+    if not interrupted and config.run.keep_checkpoint:
         # after learn() the model, its buffer and its step count agree, as at a rollout's start;
         # written before the summary, so a run killed in between resumes from it and only finishes
         run.save_checkpoint()
     run.folder.write_summary(summary)
-    if not interrupted and not config.keep_checkpoint:
+    if not interrupted and not config.run.keep_checkpoint:
         remove_checkpoints(folder)  # it holds the replay buffer; only --keep-checkpoint lets a finished run go on
     return summary

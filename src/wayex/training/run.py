@@ -27,6 +27,7 @@ from wayex.training.checkpoint import (
     CHECKPOINT_DIR, CONFIG_COPY_FILE, PREVIOUS_DIR, Checkpoint, find_checkpoint, resume_checkpoint,
 )
 from wayex.training.config import TrainConfig
+from wayex.training.config_migration import is_version_1
 from wayex.training.folder import (
     BEST_FILE, BEST_MODEL_FILE, BEST_REWARDER_FILE, CONFIG_FILE, CURRICULUM_FILE, DEMO_FILE, EVALUATIONS_FILE, MODEL_FILE,
     REWARDER_FILE, SUMMARY_FILE, RunFolder, check_run_dir, forget_stale_best, is_finished, read_config, read_summary,
@@ -34,6 +35,7 @@ from wayex.training.folder import (
 )
 from wayex.training.learn import RunResult, interrupt_requested, learn, request_interrupt, steps_to_success
 from wayex.training.plots import read_evaluations
+from wayex.training.settings import flatten, with_settings
 from wayex.io import WriteError, disk_problem, write_yaml_atomic
 
 __all__ = [
@@ -72,14 +74,14 @@ def _settings(
 ) -> tuple[TrainConfig, bool]:
     """A saved config with the options a resume may change, and whether config.yaml must say so."""
     if progress is not None:  # not saved: it is how this attempt shows itself
-        config = dataclasses.replace(config, progress=progress)
+        config = with_settings(config, progress=progress)
     changed = config
     if steps is not None and steps != config.steps:
         if steps < 1:
             raise ConfigError(f"--steps must be >= 1, got {steps}")
         changed = dataclasses.replace(changed, steps=steps)
     if keep_checkpoint is not None:
-        changed = dataclasses.replace(changed, keep_checkpoint=keep_checkpoint)
+        changed = with_settings(changed, keep_checkpoint=keep_checkpoint)
     return changed, changed != config
 
 
@@ -150,9 +152,13 @@ def _refuse_changed_settings(run_dir: Path, config: TrainConfig, checkpoint: Che
     """
     if not checkpoint.has(CONFIG_COPY_FILE):
         return
-    trained = json.loads((checkpoint.path / CONFIG_COPY_FILE).read_text())
-    now = json.loads(json.dumps(config.to_dict()))  # as the checkpoint holds it: tuples as lists
-    # a setting newer than the checkpoint's wayex is in config.yaml alone: read_config gave it its old value
+    # compared setting by setting (the flat names the message can give as options), whichever
+    # version of config.yaml's layout the checkpoint's copy has
+    copy = json.loads((checkpoint.path / CONFIG_COPY_FILE).read_text())
+    trained = flatten(TrainConfig.from_dict(copy))
+    if is_version_1(copy):  # a setting newer than the copy: config.yaml alone says what the run did
+        trained = {name: value for name, value in trained.items() if name in copy}
+    now = flatten(config)
     changed = [name for name in trained if name in now and name not in RESUME_MAY_CHANGE and trained[name] != now[name]]
     if changed:
         what = ", ".join(f"{name} {json.dumps(trained[name])} -> {json.dumps(now[name])}" for name in changed)
@@ -337,7 +343,7 @@ def load_run(run_dir: str | Path, *, best: bool = False) -> tuple[TrainConfig, A
         model: Any = FlatObservationPolicy(cls.load(folder / model_file, env=env, device="cpu"), entry.spec.goal_layout)
     else:
         model = cls.load(folder / model_file, device="cpu")
-    if config.observe_waypoints:
+    if config.reward.observe_waypoints:
         rewarder = run_rewarder(folder, config, demo, best=best)
         # every task's features are a pure function of the observation: the env can go at once
         entry = get_task(config.task)
