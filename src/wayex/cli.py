@@ -187,7 +187,9 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
         show(task_id, spec.description, spec.family, spec.episode_length, list(spec.feature_names), spec.extra)
         if spec.train_defaults:
             options = " ".join(_as_option(name, value) for name, value in spec.train_defaults.items())
-            print(f"  trains with {options} (the task's own; an option given, or --no-task-defaults, overrides them)")
+            print(f"  trains with {options} (the task's own under the wayex preset; an option given, or "
+                  "--no-task-defaults, overrides them; the measurements behind them: docs/design.md, "
+                  "\"A task's own train settings\")")
     if args.all:
         from wayex.tasks.metaworld import generic_description, generic_task_ids
 

@@ -66,8 +66,8 @@ class TaskSpec:
     """One name per entry of the start/goal placement vector."""
     description: str = ""
     train_defaults: dict[str, Any] = field(default_factory=dict)
-    """``wayex train`` settings (:class:`~wayex.training.TrainConfig` field names) this task starts
-    from instead of the library-wide defaults, each measured on the task (docs/design.md, "A task's own train settings"). A
+    """``wayex train`` settings (by the names of :data:`wayex.training.settings.SETTINGS`) this task
+    starts from instead of the preset's, each measured on the task (docs/design.md, "A task's own train settings"). A
     setting given wins; ``--no-task-defaults`` drops them all. ``target_entropy`` here reaches only
     runs whose SAC or TQC tunes its entropy coefficient (every such method alike)."""
     goal_layout: GoalLayout | None = None
