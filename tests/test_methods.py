@@ -47,9 +47,11 @@ def test_unknown_method_and_wrong_algo_or_demo_count_are_refused_with_the_fix():
         (dict(method="sac-mcac", demos=1), "door-open__sac-mcac-d1__s0"),
         (dict(method="her", seed=1), "door-open__her__s1"),
         (dict(method="sac-sparse", demo_starts=0.25), "door-open__sac-sparse-ds0.25__s0"),
+        (dict(expansion_full_share=0.5), "door-open__wayex-bound-fs0.5__s0"),
+        (dict(expansion_full_share=1.0, preset="paper"), "door-open__paper-wayex-paper-fs1__s0"),
     ],
 )
-def test_run_names_say_method_reading_algorithm_demos_and_demo_starts(kwargs, name):
+def test_run_names_say_method_reading_algorithm_demos_and_curricula(kwargs, name):
     assert resolve_config(**kwargs).run_name == name
 
 

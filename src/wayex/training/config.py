@@ -341,8 +341,9 @@ class TrainConfig:
 
         The tag is ``wayex-<target>[-<algo>]`` for WayEx (the algorithm only when not SAC),
         ``<method>-d<demos>`` for the methods that learn from demo transitions, the method otherwise,
-        and ends in ``-ds<p>`` with demo starts, so that runs with and without the curriculum do not
-        share a folder; a preset other than ``wayex`` leads it.
+        and ends in ``-ds<p>`` with demo starts and ``-fs<p>`` with a share of full-distribution
+        episodes, so that runs with and without a curriculum do not share a folder; a preset other
+        than ``wayex`` leads it.
         """
         from wayex.methods import get_method
 
@@ -355,6 +356,8 @@ class TrainConfig:
             tag = self.method
         if self.demo_starts is not None:
             tag += f"-ds{self.demo_starts.probability:g}"
+        if self.expansion is not None and self.expansion.full_share > 0:
+            tag += f"-fs{self.expansion.full_share:g}"
         if self.preset != "wayex":
             tag = f"{self.preset}-{tag}"
         return f"{self.task.replace('/', '_')}__{tag}__s{self.seed}"
@@ -393,7 +396,4 @@ def _part_from_dict(cls: type, data: dict[str, Any], where: str) -> Any:
                 values[name] = _part_from_dict(part, values[name], f"{where}.{name}")
         if values.get("feature_scale") is not None:
             values["feature_scale"] = tuple(values["feature_scale"])
-    for name in ("net_arch", "critic_net_arch"):
-        if values.get(name) is not None:
-            values[name] = tuple(values[name])
-    return cls(**values)
+    return cls(**values)  # AgentSettings makes its layer lists tuples itself
