@@ -100,7 +100,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
             options = ", ".join("--" + name.replace("_", "-") for name in given)
             raise WayexError(f"--resume continues a run with the settings of its config.yaml; drop {options}")
         # None (the option not given): as the run was started
-        options = {name: getattr(args, name, None) for name in ("progress", "steps", "keep_checkpoint")}
+        options = {name: getattr(args, name, None) for name in RESUME_KEEPS}
         if args.restart:
             result = restart_run(args.resume, **options)
             print(f"started over from step 0; the earlier files are in {result.previous_dir}")

@@ -21,6 +21,17 @@ CROSSQ_ADAM_BETAS = (0.5, 0.999)
 """CrossQ's Adam betas, which sb3-contrib sets only when the policy is given no ``optimizer_kwargs``."""
 
 
+def has_entropy_term(method: MethodSpec, algo: str) -> bool:
+    """Whether a method on ``algo`` tunes an entropy coefficient (SAC, TQC and CrossQ; not the
+    methods pre-trained with AWAC, which have none).
+
+    >>> from wayex.methods import get_method
+    >>> has_entropy_term(get_method("wayex"), "sac"), has_entropy_term(get_method("wayex"), "td3"), has_entropy_term(get_method("awac"), "sac")
+    (True, False, False)
+    """
+    return algo in ENTROPY_ALGORITHMS and not method.pretraining
+
+
 def replay_capacity(config: TrainConfig) -> int:
     """Rows of a run's replay buffer: ``buffer_size``, but no more than the run's budget needs."""
     return min(config.agent.buffer_size, config.steps)
@@ -58,7 +69,7 @@ def algorithm_kwargs(method: MethodSpec, config: TrainConfig, algo: str) -> dict
     if algo == "crossq":
         # CrossQ has no target networks, so no Polyak coefficient to take
         del kwargs["tau"]
-    if algo in ENTROPY_ALGORITHMS and not method.pretraining:
+    if has_entropy_term(method, algo):
         ent_coef: Any = agent.ent_coef
         if not str(ent_coef).startswith("auto"):
             ent_coef = float(ent_coef)

@@ -23,6 +23,7 @@ from wayex.method_building import (  # noqa: F401  (re-exported)
     CROSSQ_ADAM_BETAS,
     ENTROPY_ALGORITHMS,
     algorithm_kwargs,
+    has_entropy_term,
     network_architecture,
     replay_capacity,
 )

@@ -126,6 +126,10 @@ class RewardSettings:
     inside: InsideValue | None = None
     """The inside value (None: Eq. 3, flat inside a box)."""
 
+    def __post_init__(self) -> None:
+        if self.feature_scale is not None:  # YAML and argparse give lists; the rewarder checks the weights
+            object.__setattr__(self, "feature_scale", tuple(self.feature_scale))
+
     def waypoint_reward_config(self, *, gamma: float, episode_length: int) -> WaypointRewardConfig:
         """The rewarder's :class:`~wayex.reward.WaypointRewardConfig` of these settings.
 
@@ -373,27 +377,16 @@ class TrainConfig:
         from wayex.training.config_migration import migrate
 
         data = migrate(data)
-        top = {f.name for f in fields(cls)}
-        unknown = set(data) - top - {"schema_version"}
-        if unknown:
-            raise ValueError(f"unknown config keys: {', '.join(sorted(unknown))}")
-        values = {key: value for key, value in data.items() if key != "schema_version"}
-        for name, part in PARTS.items():
-            if values.get(name) is not None:
-                values[name] = _part_from_dict(part, values[name], name)
-        return cls(**values)
+        return _from_dict(cls, {key: value for key, value in data.items() if key != "schema_version"}, "")
 
 
-def _part_from_dict(cls: type, data: dict[str, Any], where: str) -> Any:
-    known = {f.name for f in fields(cls)}
-    unknown = set(data) - known
+def _from_dict(cls: type, data: dict[str, Any], where: str) -> Any:
+    """``cls`` (TrainConfig or one of its parts) of its :meth:`~TrainConfig.to_dict` mapping, its parts
+    built the same way; ``where`` (``reward.``) prefixes the keys the message names."""
+    unknown = set(data) - {f.name for f in fields(cls)}
     if unknown:
-        raise ValueError(f"unknown config keys: {', '.join(f'{where}.{key}' for key in sorted(unknown))}")
-    values = dict(data)
-    if cls is RewardSettings:
-        for name, part in REWARD_PARTS.items():
-            if values.get(name) is not None:
-                values[name] = _part_from_dict(part, values[name], f"{where}.{name}")
-        if values.get("feature_scale") is not None:
-            values["feature_scale"] = tuple(values["feature_scale"])
-    return cls(**values)  # AgentSettings makes its layer lists tuples itself
+        raise ValueError(f"unknown config keys: {', '.join(f'{where}{key}' for key in sorted(unknown))}")
+    parts = PARTS if cls is TrainConfig else REWARD_PARTS if cls is RewardSettings else {}
+    values = {key: _from_dict(parts[key], value, f"{where}{key}.") if key in parts and value is not None else value
+              for key, value in data.items()}
+    return cls(**values)  # the parts make the lists YAML gives tuples themselves

@@ -24,25 +24,13 @@ def _task_spec(task: str) -> TaskSpec | None:
         return None
 
 
-def has_entropy_term(method_name: str, algo: str) -> bool:
-    """Whether the run's algorithm tunes an entropy coefficient (SAC, TQC and CrossQ; not the
-    methods pre-trained with AWAC).
-
-    >>> has_entropy_term("wayex", "sac"), has_entropy_term("wayex", "td3"), has_entropy_term("awac", "sac")
-    (True, False, False)
-    """
-    from wayex.methods import ENTROPY_ALGORITHMS, get_method
-
-    return algo in ENTROPY_ALGORITHMS and not get_method(method_name).pretraining
-
-
 def check_train_config(config: TrainConfig) -> None:
     """Refuse a combination of settings no run can train with, naming the ``wayex train`` options.
 
     :param config: the config to check.
     :raises ConfigError: for the first combination at fault.
     """
-    from wayex.methods import check_algo, get_method
+    from wayex.methods import check_algo, get_method, has_entropy_term
     from wayex.presets import get_preset
 
     try:
@@ -56,7 +44,7 @@ def check_train_config(config: TrainConfig) -> None:
     agent = config.agent
     check_algo(method, agent.algo)
     method.check_demos(config.demo.count)
-    entropy = has_entropy_term(config.method, agent.algo)
+    entropy = has_entropy_term(method, agent.algo)
     if (agent.target_entropy is not None or agent.ent_coef not in ("auto", "0")) and not entropy:
         raise ConfigError(f"--ent-coef and --target-entropy apply to SAC, TQC and CrossQ; {config.method} on "
                           f"{agent.algo if not method.pretraining else 'AWAC'} has no entropy term")

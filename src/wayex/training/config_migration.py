@@ -62,6 +62,4 @@ def migrate(data: dict[str, Any]) -> dict[str, Any]:
     unknown = set(data) - set(SETTINGS) - set(RESOLUTION_KEYS)
     if unknown:
         raise ValueError(f"unknown config keys: {', '.join(sorted(unknown))}")
-    settings = {**SETTINGS_BEFORE_THEY_EXISTED, **data}
-    library = {**VERSION_1_DEFAULTS, "preset": settings["preset"]}
-    return resolve_settings(library=library, **settings).config.to_dict()
+    return resolve_settings(library=VERSION_1_DEFAULTS, **{**SETTINGS_BEFORE_THEY_EXISTED, **data}).config.to_dict()

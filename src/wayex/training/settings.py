@@ -19,7 +19,7 @@ import functools
 import re
 import typing
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import MISSING, dataclass
 from typing import Any
 
 from wayex.errors import ConfigError, TaskError
@@ -145,7 +145,7 @@ def flatten(config: TrainConfig) -> dict[str, Any]:
     True
     """
     values: dict[str, Any] = {}
-    library = _library_parts()
+    library = _part_defaults()
     for name, path in SETTINGS.items():
         if name == "expansion":
             values[name] = config.expansion is not None
@@ -158,17 +158,16 @@ def flatten(config: TrainConfig) -> dict[str, Any]:
 
 
 @functools.cache
-def _library_parts() -> dict[str, Any]:
-    """Each setting's value in a part built with its class's defaults."""
+def _part_defaults() -> dict[str, Any]:
+    """Each setting's default in its part's class (a switch without one, such as ``demo_starts``'s
+    probability, has its off value in :data:`_OFF` instead)."""
     values: dict[str, Any] = {}
     for name, path in SETTINGS.items():
         if len(path) > 1:
-            values[name] = getattr(_part_class(path)(**_part_required(path)), path[-1])
+            default = _part_class(path).__dataclass_fields__[path[-1]].default
+            if default is not MISSING:
+                values[name] = default
     return values
-
-
-def _part_required(path: tuple[str, ...]) -> dict[str, Any]:
-    return {"probability": 0.5} if path[0] == "demo_starts" else {"slope": 1.0} if path[:2] == ("reward", "inside") else {}
 
 
 @functools.cache
@@ -209,8 +208,6 @@ def build_config(values: Mapping[str, Any], *, given: frozenset[str] | set[str] 
         kwargs = dict(parts.get(path, {}))
         if cls is PARTS["reward"]:
             kwargs.update({key: make(("reward", key), part) for key, part in REWARD_PARTS.items()})
-            if kwargs.get("feature_scale") is not None:
-                kwargs["feature_scale"] = tuple(kwargs["feature_scale"])
         try:
             return cls(**kwargs)
         except ValueError as error:
@@ -304,14 +301,14 @@ def _take_task_settings(values: dict[str, Any], sources: dict[str, str], task: s
     (an entropy target without an entropy term, say) is left out, so that a task's settings never
     refuse a run that the library's settings would accept."""
     from wayex.tasks import get_task
-    from wayex.training.config_checks import has_entropy_term
+    from wayex.methods import get_method, has_entropy_term
 
     try:
         defaults = get_task(task).spec.train_defaults
     except TaskError:
         return  # the run reports the unknown task where it looks it up
     method, algo = given.get("method", values["method"]), given.get("algo", values["algo"])
-    entropy = has_entropy_term(method, algo) and given.get("ent_coef", values["ent_coef"]) == "auto"
+    entropy = has_entropy_term(get_method(method), algo) and given.get("ent_coef", values["ent_coef"]) == "auto"
     for name, value in defaults.items():
         if name not in SETTINGS or name in _NOT_TASK_SETTINGS:
             raise ConfigError(f"task {task!r} sets {name!r}, which is not a train setting a task may set")
@@ -342,9 +339,6 @@ def with_settings(config: TrainConfig, **changes: Any) -> TrainConfig:
     """
     values = flatten(config)
     values.update(changes)
-    if not set(changes) & {"task", "method", "algo", "preset"}:  # cheap path: one part replaced
-        if all(SETTINGS[name][0] == "run" for name in changes):
-            return replace(config, run=replace(config.run, **{SETTINGS[n][1]: v for n, v in changes.items()}))
     return build_config(values, given=set(changes))
 
 
