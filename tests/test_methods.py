@@ -49,6 +49,7 @@ def test_unknown_method_and_wrong_algo_or_demo_count_are_refused_with_the_fix():
         (dict(method="sac-sparse", demo_starts=0.25), "door-open__sac-sparse-ds0.25__s0"),
         (dict(expansion_full_share=0.5), "door-open__wayex-bound-fs0.5__s0"),
         (dict(expansion_full_share=1.0, preset="paper"), "door-open__paper-wayex-paper-fs1__s0"),
+        (dict(forward_share=0.5), "door-open__wayex-bound-fc0.5__s0"),
     ],
 )
 def test_run_names_say_method_reading_algorithm_demos_and_curricula(kwargs, name):

@@ -47,6 +47,7 @@ def _none_or(convert: Any) -> Any:
 _GROUPS = {
     None: "the run", "demo": "demonstration", "reward": "waypoint reward (Eq. 2-3 and its parts beyond them)",
     "target": "critic target (Alg. 1)", "expansion": "knowledge expansion (Eq. 4)", "demo_starts": "demo starts (not in the paper)",
+    "forward": "forward curriculum (not in the paper)",
     "agent": "agent (the off-policy algorithm)", "eval": "evaluation", "run": "run folder",
 }
 

@@ -16,6 +16,8 @@ from typing import Any, Literal
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from wayex.forward_curriculum import from_forward_pool
+
 
 @dataclass(frozen=True, kw_only=True)
 class ExpansionConfig:
@@ -205,7 +207,8 @@ class KnowledgeExpansionCallback(BaseCallback):
     """Applies :class:`SigmaSchedule` to the training envs (``set_sigma``) as episodes end.
 
     Logs ``wayex/sigma`` and ``wayex/window_success_rate``. Episodes started from a demo state
-    (``info["demo_start"] >= 0``, ``--demo-starts``) are not counted.
+    (``info["demo_start"] >= 0``, ``--demo-starts``) or placed from the forward curriculum's pool
+    (``info["forward_placement"] >= 0``, ``--forward-share``) are not counted.
 
     :param schedule: the sigma rule's state (kept outside so that it can be saved with the run).
     :param verbose: SB3 verbosity.
@@ -222,8 +225,8 @@ class KnowledgeExpansionCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         for done, info in zip(self.locals["dones"], self.locals["infos"]):
-            if done and started_from_demo(info):
-                continue  # started from a demo state (--demo-starts): says nothing of the start/goal
+            if done and (started_from_demo(info) or from_forward_pool(info)):
+                continue  # from a demo state (--demo-starts) or the forward pool: says nothing of the noised start/goal
             if done and self.schedule.record(bool(info.get("is_success", False))):
                 self.training_env.env_method("set_sigma", self.schedule.sigma)
                 self.logger.record("wayex/window_success_rate", self.schedule.last_window_success_rate)

@@ -66,6 +66,7 @@ PAPER_SETTINGS: dict[str, Any] = {
     "expansion_sigma_unit": "absolute",
     "expansion_full_share": 0.0,          # Eq. 4 alone widens the placements
     "demo_starts": 0.0,
+    "forward_share": 0.0,
     "noise_color": 0.0,
     "target_entropy": None,
     "batch_size": 2048,                   # Fig. 3's caption

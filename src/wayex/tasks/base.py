@@ -116,6 +116,7 @@ class TaskEnv(gym.Env, abc.ABC):
         self.placement_mode: PlacementMode = "uniform"
         self.demo_placement: np.ndarray | None = None
         self._placement_rng = np.random.default_rng()
+        self._next_placement: np.ndarray | None = None
 
     @abc.abstractmethod
     def features(self, observation: np.ndarray) -> np.ndarray:
@@ -205,8 +206,41 @@ class TaskEnv(gym.Env, abc.ABC):
             raise ValueError("placement mode 'demo' needs the demonstration's placement")
         self.placement_mode = mode
 
+    def place_next(self, placement: np.ndarray) -> None:
+        """Place the next episode (one reset) at ``placement``, whatever the mode, without a draw
+        from the placement generator (the forward curriculum's pool, ``--forward-share``).
+
+        :param placement: a placement vector of this task, inside its range.
+        """
+        placement = np.asarray(placement, dtype=np.float64)
+        if placement.shape != self.placement_low.shape:
+            raise ValueError(f"{self.spec_.task_id}: a placement has {self.placement_low.size} entries, got shape {placement.shape}")
+        if np.any(placement < self.placement_low - 1e-9) or np.any(placement > self.placement_high + 1e-9):
+            raise ValueError(f"{self.spec_.task_id}: placement {np.round(placement, 4).tolist()} is outside the task's range")
+        self._next_placement = placement.copy()
+
+    def full_placements(self, count: int, *, seed: int) -> np.ndarray:
+        """``count`` placements drawn from the task's full distribution (as ``uniform`` resets draw
+        them, the family's rules included) with a generator of their own: the placement generator
+        and the mode stay as they were.
+
+        :param count: how many.
+        :param seed: seed of their generator.
+        :return: (count, D).
+        """
+        saved = self._placement_rng, self.placement_mode, self._next_placement
+        self._placement_rng, self.placement_mode, self._next_placement = np.random.default_rng(seed), "uniform", None
+        try:
+            return np.stack([self.sample_placement() for _ in range(count)])
+        finally:
+            self._placement_rng, self.placement_mode, self._next_placement = saved
+
     def sample_placement(self) -> np.ndarray:
-        """The placement for the next episode, drawn with the env's seeded generator."""
+        """The placement for the next episode: the one :meth:`place_next` gave, or one drawn with the
+        env's seeded generator."""
+        if self._next_placement is not None:
+            placement, self._next_placement = self._next_placement, None
+            return placement
         low, high = self.placement_low, self.placement_high
         if self.placement_mode == "uniform":
             return self._placement_rng.uniform(low, high)

@@ -211,7 +211,7 @@ class FetchTaskEnv(StoredPlacementTaskEnv):
         return placement
 
     def sample_placement(self) -> np.ndarray:
-        if self.placement_mode == "demo":
+        if self.placement_mode == "demo" or self._next_placement is not None:
             return self.valid_placement(super().sample_placement())
         rng = self._placement_rng
         while True:  # Fetch's rejection rule for the object's start

@@ -1,6 +1,6 @@
 """The configuration of one training run: a tree of frozen dataclasses that validate themselves.
 
-A part that may be off is ``None`` when it is: ``expansion`` (Eq. 4), ``demo_starts``, and the
+A part that may be off is ``None`` when it is: ``expansion`` (Eq. 4), ``demo_starts``, ``forward``, and the
 reward's parts beyond Eq. 3 (``reward.growth``, ``reward.near``, ``reward.inside``). The values
 come from :func:`wayex.training.settings.resolve_config` (preset, then the task's own settings,
 then the user's), which is what ``wayex train`` calls; these classes only check them.
@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import TYPE_CHECKING, Any, Literal
 
 from wayex.curriculum import DemoStartConfig, ExpansionConfig
+from wayex.forward_curriculum import ForwardCurriculumConfig
 
 if TYPE_CHECKING:
     from wayex.reward import WaypointRewardConfig
@@ -280,7 +281,7 @@ class RunFolderSettings:
 
 PARTS: dict[str, type] = {
     "demo": DemoSettings, "reward": RewardSettings, "target": TargetSettings, "expansion": ExpansionConfig,
-    "demo_starts": DemoStartConfig, "agent": AgentSettings, "eval": EvalSettings, "run": RunFolderSettings,
+    "demo_starts": DemoStartConfig, "forward": ForwardCurriculumConfig, "agent": AgentSettings, "eval": EvalSettings, "run": RunFolderSettings,
 }
 """TrainConfig's sub-configs by field name."""
 REWARD_PARTS: dict[str, type] = {"growth": ThresholdGrowth, "near": NearValue, "inside": InsideValue}
@@ -318,6 +319,8 @@ class TrainConfig:
     """Knowledge expansion (Eq. 4); None: off, every episode at the demo's start/goal."""
     demo_starts: DemoStartConfig | None = None
     """The demo-start curriculum (not in the paper); None: off."""
+    forward: ForwardCurriculumConfig | None = None
+    """The forward curriculum over the full start/goal distribution (not in the paper); None: off."""
     agent: AgentSettings = field(default_factory=AgentSettings)
     """The off-policy algorithm and its networks."""
     eval: EvalSettings = field(default_factory=EvalSettings)
@@ -345,8 +348,8 @@ class TrainConfig:
 
         The tag is ``wayex-<target>[-<algo>]`` for WayEx (the algorithm only when not SAC),
         ``<method>-d<demos>`` for the methods that learn from demo transitions, the method otherwise,
-        and ends in ``-ds<p>`` with demo starts and ``-fs<p>`` with a share of full-distribution
-        episodes, so that runs with and without a curriculum do not share a folder; a preset other
+        and ends in ``-ds<p>`` with demo starts, ``-fs<p>`` with a share of full-distribution
+        episodes and ``-fc<p>`` with the forward curriculum, so that runs with and without a curriculum do not share a folder; a preset other
         than ``wayex`` leads it.
         """
         from wayex.methods import get_method
@@ -362,6 +365,8 @@ class TrainConfig:
             tag += f"-ds{self.demo_starts.probability:g}"
         if self.expansion is not None and self.expansion.full_share > 0:
             tag += f"-fs{self.expansion.full_share:g}"
+        if self.forward is not None:
+            tag += f"-fc{self.forward.share:g}"
         if self.preset != "wayex":
             tag = f"{self.preset}-{tag}"
         return f"{self.task.replace('/', '_')}__{tag}__s{self.seed}"

@@ -1,5 +1,5 @@
 """The checks of a :class:`~wayex.training.TrainConfig` that span its parts (method and algorithm,
-entropy, demo starts, the task's family); each part checks its own values."""
+entropy, demo starts, the curricula's shares, the task's family); each part checks its own values."""
 
 from __future__ import annotations
 
@@ -70,6 +70,11 @@ def check_train_config(config: TrainConfig) -> None:
                 f"--demo-starts restores the demo's simulator states, which only the Meta-World tasks can do; "
                 f"{config.task!r} is a {spec.family} task"
             )
+    if config.forward is not None and config.expansion is not None and config.expansion.full_share > 0:
+        raise ConfigError(
+            f"--forward-share {config.forward.share:g} and --expansion-full-share {config.expansion.full_share:g} both place "
+            "training episodes from the full distribution: give one (--forward-share moves with success, the other is fixed)"
+        )
     if config.reward.observe_waypoints and not method.uses_waypoints:
         raise ConfigError(f"--observe-waypoints needs a waypoint rewarder, and {config.method} has none (use --method wayex)")
     try:  # the rewarder's own checks (threshold floor, near settings), before a run folder is made

@@ -25,7 +25,8 @@ VERSION_1_DEFAULTS: dict[str, Any] = {
     "inside_value_slope": 0.0, "inside_progress": 0.0, "observe_waypoints": None, "feature_scale": None,
     "expansion": True, "expansion_window": 25, "expansion_min_success": 0.05, "expansion_sigma_step": 0.001,
     "expansion_sigma_unit": "absolute", "expansion_full_share": 0.0, "demo_starts": 0.0, "demo_start_step": 5,
-    "demo_start_window": 10, "demo_start_min_success": 0.2, "demo_start_target_entropy": None, "eval_freq": 5000,
+    "demo_start_window": 10, "demo_start_min_success": 0.2, "demo_start_target_entropy": None, "forward_share": 0.0,
+    "forward_pool": 100, "forward_window": 10, "eval_freq": 5000,
     "eval_episodes": 10, "eval_full_episodes": 20, "checkpoint_freq": None, "keep_checkpoint": False,
     "eval_deterministic": False, "device": "auto", "torch_threads": 1, "fast_update": False, "progress": True, "extra": {},
 }

@@ -19,9 +19,14 @@ from wayex.curriculum import (
 )
 from wayex.demo import Demonstration
 from wayex.errors import ConfigError, DemoError
+from wayex.forward_curriculum import ForwardCurriculumCallback, ForwardCurriculumConfig, PlacementPool
 from wayex.training.config import TrainConfig
 from wayex.training.folder import CURRICULUM_FILE
-from wayex.wrappers import DemoStartWrapper
+from wayex.wrappers import DemoStartWrapper, ForwardPlacementWrapper
+
+FORWARD_FILE = "forward_curriculum.json"
+"""The forward curriculum's state in the run folder and its checkpoints: its pool, each placement's
+recent outcomes, the share it takes."""
 
 
 class Stateful(Protocol):
@@ -151,6 +156,53 @@ class DemoStarts:
         self.wrapper.rng.bit_generator.state = state["rng"]
 
 
+class ForwardCurriculum:
+    """The forward curriculum (``--forward-share``; not in the paper): a share of the episodes, moved
+    with the agent's success, at a pool of placements from the task's full distribution, those at
+    the edge of the policy's ability first (:mod:`wayex.forward_curriculum`).
+
+    :param config: the curriculum's constants.
+    :param placements: the pool, from :meth:`~wayex.tasks.base.TaskEnv.full_placements`.
+    :param seed: seed of the wrapper's draws.
+    """
+
+    state_key = "forward"
+    state_file: str | None = FORWARD_FILE
+
+    def __init__(self, *, config: ForwardCurriculumConfig, placements: Any, seed: int) -> None:
+        self.pool = PlacementPool(config, placements=placements)
+        self.seed = seed
+        self.wrapper: ForwardPlacementWrapper | None = None
+
+    def wrap_env(self, env: gym.Env) -> gym.Env:
+        """:class:`~wayex.wrappers.ForwardPlacementWrapper` around ``env`` (outside the demo-start one).
+
+        :param env: the training task env, maybe wrapped by the demo-start curriculum.
+        """
+        self.wrapper = ForwardPlacementWrapper(env, self.pool, seed=self.seed)
+        return self.wrapper
+
+    def callbacks(self) -> list[BaseCallback]:
+        """:class:`~wayex.forward_curriculum.ForwardCurriculumCallback` (its TensorBoard scalars)."""
+        return [ForwardCurriculumCallback(self.pool)]
+
+    def state_dict(self) -> dict[str, Any]:
+        """The pool's state and the wrapper's generator."""
+        if self.wrapper is None:
+            raise RuntimeError("ForwardCurriculum.state_dict() before wrap_env()")
+        return {"pool": self.pool.state_dict(), "rng": self.wrapper.rng.bit_generator.state}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`state_dict`.
+
+        :param state: a :meth:`state_dict` output.
+        """
+        if self.wrapper is None:
+            raise RuntimeError("ForwardCurriculum.load_state_dict() before wrap_env()")
+        self.pool.load_state_dict(state["pool"])
+        self.wrapper.rng.bit_generator.state = state["rng"]
+
+
 def _demo_starts(config: TrainConfig, demo: Demonstration, env: Any) -> DemoStarts | None:
     """The run's demo-start curriculum, or None where ``--demo-starts`` is off.
 
@@ -190,6 +242,9 @@ def build_curricula(config: TrainConfig, demo: Demonstration, env: Any) -> list[
     starts = _demo_starts(config, demo, env)
     if starts is not None:
         curricula.append(starts)
+    if config.forward is not None:  # last: it wraps the demo starts, whose episodes it leaves alone
+        placements = env.full_placements(config.forward.pool, seed=config.seed + 3)
+        curricula.append(ForwardCurriculum(config=config.forward, placements=placements, seed=config.seed + 4))
     return curricula
 
 

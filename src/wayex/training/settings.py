@@ -3,8 +3,8 @@ resolution into a :class:`~wayex.training.TrainConfig`.
 
 Each setting (``batch_size``, ``near_window``, ...) has one place in the config's tree
 (:data:`SETTINGS`). A part that may be off has a switch among them: ``expansion`` (false: no
-knowledge expansion), ``threshold_growth`` (none: no growth), ``near_value_slope`` and
-``demo_starts`` (0: off), ``inside_value_slope`` and ``inside_progress`` (both 0: off).
+knowledge expansion), ``threshold_growth`` (none: no growth), ``near_value_slope``,
+``demo_starts`` and ``forward_share`` (0: off), ``inside_value_slope`` and ``inside_progress`` (both 0: off).
 
 :func:`resolve_config` resolves a run's settings once, in three layers, each over the one before:
 the preset, then the task's own settings (``TaskSpec.train_defaults``, unless the preset or
@@ -44,6 +44,7 @@ SETTINGS: dict[str, tuple[str, ...]] = {
     "demo_starts": ("demo_starts", "probability"), "demo_start_step": ("demo_starts", "step"),
     "demo_start_window": ("demo_starts", "window_episodes"), "demo_start_min_success": ("demo_starts", "min_success_rate"),
     "demo_start_target_entropy": ("demo_starts", "target_entropy"),
+    "forward_share": ("forward", "share"), "forward_pool": ("forward", "pool"), "forward_window": ("forward", "window_episodes"),
     **{name: ("agent", name) for name in (
         "algo", "batch_size", "learning_rate", "gamma", "buffer_size", "learning_starts", "tau", "net_arch",
         "critic_net_arch", "ent_coef", "target_entropy", "action_noise", "noise_color", "pretrain_steps",
@@ -61,11 +62,12 @@ RESOLUTION_KEYS = ("task_defaults",)
 SWITCHES: dict[tuple[str, ...], tuple[str, ...]] = {
     ("expansion",): ("expansion",), ("reward", "growth"): ("threshold_growth",), ("reward", "near"): ("near_value_slope",),
     ("reward", "inside"): ("inside_value_slope", "inside_progress"), ("demo_starts",): ("demo_starts",),
+    ("forward",): ("forward_share",),
 }
 """Each part that may be off, and the settings whose values say whether it is on."""
 
 _OFF: dict[str, Any] = {"expansion": False, "threshold_growth": None, "near_value_slope": 0.0, "demo_starts": 0.0,
-                        "inside_value_slope": 0.0, "inside_progress": 0.0}
+                        "inside_value_slope": 0.0, "inside_progress": 0.0, "forward_share": 0.0}
 """A switch's value with its part off."""
 
 DERIVED = {
@@ -80,6 +82,7 @@ _SWITCH_DOCS = {
     "threshold_growth": "eps: threshold growth of a waypoint missed misses_before_growth times in a row (§III-C: 0.001); none: thresholds stay as Eq. 2 sets them (the wayex preset).",
     "near_value_slope": "Score a state just outside its nearest waypoint's box r(t) - slope * (box-widths outside) instead of the far value (0: Eq. 3 as written).",
     "demo_starts": "Share of the training episodes (0-1) that start from a later state of the demo, moved back towards its start as the agent learns to finish from it (a backward curriculum, Salimans and Chen 2018; not in the paper). Needs the simulator states that `wayex demo record` keeps on Meta-World tasks; 0: off, the paper (docs/design.md).",
+    "forward_share": "Most share of the training episodes (0-1) placed at a pool of start/goals drawn from the task's full distribution, those at the edge of the policy's ability first (a forward curriculum, RFCL, Tao et al. 2024; not in the paper); the share follows the success of the other episodes, none while the demo is unsolved. 0: off, the paper (docs/design.md).",
 }
 
 
