@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 
 import numpy as np
@@ -47,6 +48,9 @@ def test_pool_episodes_train_are_left_out_of_expansion_saved_and_resumed(tmp_pat
     assert np.allclose(state["pool"]["placements"], placements)  # the run's seed gives the pool
     assert state["pool"]["episodes"] >= 1 and state["pool"]["window"] == []
     assert json.loads((out / "curriculum_state.json").read_text())["episodes"] == 0  # Eq. 4 counted none
+    rows = list(csv.DictReader(open(out / "evaluations.csv")))
+    assert {float(row["forward_share"]) for row in rows} == {1.0}  # the share as patched
+    assert all(0.0 <= float(row["forward_solved"]) <= 1.0 for row in rows)
     saved = yaml.safe_load((out / "config.yaml").read_text())
     assert saved["forward"] == {"share": 1.0, "pool": 4, "window_episodes": 10}
     resumed = resume_run(out, steps=700)

@@ -33,8 +33,10 @@ def test_run_folder_has_every_output(wayex_run):
     rows = list(csv.DictReader(open(wayex_run.run_dir / "evaluations.csv")))
     assert [int(r["timesteps"]) for r in rows] == [0, 150, 300]
     assert set(rows[0]) == {"timesteps", "success_demo", "success_sigma", "success_full", "mean_return", "sigma", "best_waypoint",
-                            "eval_best_waypoint", "eval_mean_best_waypoint", "wall_time", "demo_start"}
+                            "eval_best_waypoint", "eval_mean_best_waypoint", "wall_time", "demo_start", "forward_share",
+                            "forward_solved"}
     assert {row["demo_start"] for row in rows} == {""}  # no --demo-starts
+    assert {row["forward_share"] for row in rows} == {row["forward_solved"] for row in rows} == {""}  # no --forward-share
     assert all(float(row["success_full"]) in (0.0, 1.0) for row in rows)  # one full-distribution episode each
     for row in rows:  # an episode starts at the demo's start, in waypoint 0's box
         assert int(row["eval_best_waypoint"]) >= 0 and 0 <= float(row["eval_mean_best_waypoint"]) <= int(row["eval_best_waypoint"])

@@ -27,7 +27,7 @@ import wayex.training.checkpoint as ckpt
 from wayex.training.callbacks import CheckpointCallback, EvaluationCallback, ProgressCallback, WaypointLoggingCallback
 from wayex.training.checkpoint import Checkpoint, load_components, save_components
 from wayex.training.config import TrainConfig
-from wayex.training.curricula import Curriculum, Stateful, build_curricula, demo_start_schedule, sigma_schedule
+from wayex.training.curricula import Curriculum, Stateful, build_curricula, demo_start_schedule, forward_pool, sigma_schedule
 from wayex.training.folder import (
     BEST_FILE, BEST_MODEL_FILE, BEST_REWARDER_FILE, DEMO_FILE, MODEL_FILE, REWARDER_FILE, TB_DIR, RunFolder, restore_rewarder,
 )
@@ -275,7 +275,7 @@ def assemble(
                            before_replace=lambda: (folder.path / BEST_FILE).unlink(missing_ok=True))
         folder.write_json(BEST_FILE, row)
 
-    schedule, starts = sigma_schedule(curricula), demo_start_schedule(curricula)
+    schedule, starts, pool = sigma_schedule(curricula), demo_start_schedule(curricula), forward_pool(curricula)
     evaluation = EvaluationCallback(
         eval_env=eval_env,
         policy=eval_policy(model, method, spec, config, rewarder, eval_env),
@@ -292,9 +292,10 @@ def assemble(
         rewarder=rewarder if rewarder is not None else build_rewarder(config, demo),
         on_best=save_best,
         demo_starts=starts,
+        forward=pool,
         full_episodes=config.eval.full_episodes,
     )
-    progress = ProgressCallback(config.steps, schedule, enabled=config.run.progress, demo_starts=starts)
+    progress = ProgressCallback(config.steps, schedule, enabled=config.run.progress, demo_starts=starts, forward=pool)
     run = Run(
         config=config, folder=folder, demo=demo, demos=demos, own_demos=own_demos, task_env=train_env.unwrapped,
         rewarder=rewarder, curricula=curricula, model=model, checkpoint=checkpoint, evaluation=evaluation, progress=progress,

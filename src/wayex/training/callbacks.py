@@ -16,6 +16,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from wayex.curriculum import DemoStartSchedule, SigmaSchedule, started_from_demo
+from wayex.forward_curriculum import PlacementPool
 from wayex.io import write_text_atomic
 from wayex.reward import WaypointRewarder
 from wayex.tasks.base import TaskEnv
@@ -25,15 +26,16 @@ from wayex.training.plots import plot_learning_curve
 
 EVAL_COLUMNS = (
     "timesteps", "success_demo", "success_sigma", "success_full", "mean_return", "sigma", "best_waypoint",
-    "eval_best_waypoint", "eval_mean_best_waypoint", "wall_time", "demo_start",
+    "eval_best_waypoint", "eval_mean_best_waypoint", "wall_time", "demo_start", "forward_share", "forward_solved",
 )
 """``evaluations.csv``'s columns. ``success_full``: success on the task's full start/goal
 distribution, at the same placements in every run of a task (empty with ``eval_full_episodes`` 0);
 ``best_waypoint``: the highest waypoint box a training episode has
 entered so far; ``eval_best_waypoint`` / ``eval_mean_best_waypoint``: the highest one this
 evaluation's episodes at the demo's start/goal entered, and its mean over them (-1: none);
-``demo_start``: with ``--demo-starts``, the demo state the curriculum starts its episodes from
-(empty without)."""
+``demo_start``: with ``--demo-starts``, the demo state the curriculum starts its episodes from;
+``forward_share`` / ``forward_solved``: with ``--forward-share``, the share of the training
+episodes the forward curriculum's pool takes and the share of its placements solved (empty without)."""
 
 
 FULL_DISTRIBUTION_SEED = 7_000_000
@@ -85,6 +87,7 @@ class EvaluationCallback(BaseCallback):
         (:func:`evaluation_rank`; the first evaluation always does), after ``on_evaluation``:
         it saves the best policy.
     :param demo_starts: the demo-start curriculum (``--demo-starts``), whose start each row records; or None.
+    :param forward: the forward curriculum's pool (``--forward-share``), whose share each row records; or None.
     :param full_episodes: episodes from the task's full start/goal distribution per evaluation
         (``success_full``; 0: none), from :data:`FULL_DISTRIBUTION_SEED` on.
     """
@@ -110,9 +113,11 @@ class EvaluationCallback(BaseCallback):
         rewarder: WaypointRewarder | None = None,
         on_best: Callable[[dict[str, float]], None] | None = None,
         demo_starts: DemoStartSchedule | None = None,
+        forward: PlacementPool | None = None,
         full_episodes: int = 0,
     ) -> None:
         super().__init__()
+        self.forward = forward
         self.full_episodes = full_episodes
         self.rewarder = rewarder
         self.demo_starts = demo_starts
@@ -214,6 +219,8 @@ class EvaluationCallback(BaseCallback):
             "eval_mean_best_waypoint": round(at_demo.mean_best_waypoint, 2),
             "wall_time": round(self._elapsed_before + time.time() - self._start, 2),
             "demo_start": self.demo_starts.start if self.demo_starts is not None else None,
+            "forward_share": round(self.forward.share, 4) if self.forward is not None else None,
+            "forward_solved": round(self.forward.solved_share(), 4) if self.forward is not None else None,
         }
         self.rows.append(row)
         self.logger.record("eval/success_demo", at_demo.success_rate)
@@ -240,7 +247,8 @@ class EvaluationCallback(BaseCallback):
 
 class ProgressCallback(BaseCallback):
     """A rich progress bar: steps/s, training success rate (last 25 episodes), sigma, best waypoint,
-    and with ``--demo-starts`` the demo state the episodes start from.
+    with ``--demo-starts`` the demo state the episodes start from, with ``--forward-share`` the share
+    of the episodes the forward curriculum's pool takes.
 
     The success rate and best waypoint are those of the episodes that start from the start/goal;
     episodes started from a demo state have their own success rate,
@@ -250,14 +258,17 @@ class ProgressCallback(BaseCallback):
     :param schedule: the knowledge-expansion state, or None.
     :param enabled: False makes it silent.
     :param demo_starts: the demo-start curriculum, or None.
+    :param forward: the forward curriculum's pool, or None (the bar then shows the share it takes).
     """
 
     state_key = "progress"
     """Its key in a checkpoint's ``state.pkl`` (see :class:`~wayex.training.curricula.Stateful`)."""
     state_file: str | None = None
 
-    def __init__(self, total_steps: int, schedule: SigmaSchedule | None, enabled: bool = True, demo_starts: DemoStartSchedule | None = None) -> None:
+    def __init__(self, total_steps: int, schedule: SigmaSchedule | None, enabled: bool = True,
+                 demo_starts: DemoStartSchedule | None = None, forward: PlacementPool | None = None) -> None:
         super().__init__()
+        self.forward = forward
         self.total_steps = total_steps
         self.schedule = schedule
         self.enabled = enabled
@@ -294,6 +305,7 @@ class ProgressCallback(BaseCallback):
             "sigma": f"{self.schedule.sigma:.3f}" if self.schedule is not None else "-",
             "waypoint": f"{max(self.best_waypoints)}" if self.best_waypoints else "-",
             "demo_start": f"{self.demo_starts.start}" if self.demo_starts is not None else "-",
+            "forward": f"{self.forward.share:.2f}" if self.forward is not None else "-",
         }
 
     def _on_training_start(self) -> None:
@@ -309,6 +321,7 @@ class ProgressCallback(BaseCallback):
             TextColumn("sigma {task.fields[sigma]}"),
             TextColumn("waypoint {task.fields[waypoint]}"),
             *([TextColumn("demo start {task.fields[demo_start]}")] if self.demo_starts is not None else []),
+            *([TextColumn("pool share {task.fields[forward]}")] if self.forward is not None else []),
             TimeRemainingColumn(),
         )
         self._progress.start()

@@ -262,3 +262,11 @@ def demo_start_schedule(curricula: list[Curriculum]) -> DemoStartSchedule | None
     :param curricula: a run's curricula.
     """
     return next((c.schedule for c in curricula if isinstance(c, DemoStarts)), None)
+
+
+def forward_pool(curricula: list[Curriculum]) -> PlacementPool | None:
+    """The forward curriculum's pool among ``curricula`` (for the share the evaluations and the progress bar report).
+
+    :param curricula: a run's curricula.
+    """
+    return next((c.pool for c in curricula if isinstance(c, ForwardCurriculum)), None)
