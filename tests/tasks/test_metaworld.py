@@ -224,6 +224,24 @@ def test_a_placement_the_env_rejects_is_drawn_again_or_refused():
     assert np.linalg.norm(env.current_placement[:2] - env.current_placement[3:5]) >= 0.25
 
 
+def test_a_rejected_pool_placement_is_followed_by_a_draw_even_at_the_demo_s_sigma_0():
+    from wayex.forward_curriculum import ForwardCurriculumConfig, PlacementPool
+    from wayex.wrappers import ForwardPlacementWrapper
+
+    env = make_env("metaworld/box-close-v3", seed=0)
+    env.reset(seed=0)
+    accepted = env.current_placement  # one Meta-World takes
+    env.set_placement("demo", accepted)
+    pool = PlacementPool(ForwardCurriculumConfig(share=1.0, pool=2), placements=np.stack([env.placement_low, accepted]))
+    pool.scale = 1.0
+    wrapped = ForwardPlacementWrapper(env, pool, seed=0)
+    for _ in range(6):
+        _, info = wrapped.reset()
+        if info["forward_placement"] == -1:  # the rejected one (0.21 m apart): the demo's placement instead
+            assert np.allclose(env.current_placement, accepted)
+    assert pool.rejected.tolist() == [True, False]
+
+
 def test_measure_expert_counts_successes():
     assert measure_expert("metaworld/reach-v3", episodes=3, seed=0) == 1.0
     with pytest.raises(ValueError, match="episodes"):
