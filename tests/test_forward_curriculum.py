@@ -155,7 +155,7 @@ def test_a_pool_placement_the_task_moves_is_rejected(point_env, monkeypatch):
     assert info["forward_placement"] == -1 and pool.rejected.sum() == 1
 
 
-def test_a_demo_start_episode_is_neither_the_pool_s_nor_counted_by_it(point_env, point_demo_states):
+def test_pool_episodes_go_before_demo_starts_and_a_demo_start_counts_for_neither(point_env, point_demo_states):
     from wayex.curriculum import DemoStartConfig, DemoStartSchedule
     from wayex.demo import Demonstration
 
@@ -170,8 +170,11 @@ def test_a_demo_start_episode_is_neither_the_pool_s_nor_counted_by_it(point_env,
                          simulator_states=point_demo_states.copy())
     schedule = DemoStartSchedule(DemoStartConfig(probability=1.0), num_states=demo.num_states)
     pool = _pool(size=3, share=1.0)
-    pool.scale = 1.0
     env = ForwardPlacementWrapper(DemoStartWrapper(task, demo, schedule, seed=0), pool, seed=0)
-    for episode in _run_episodes(env, 3, succeed=False):
+    for episode in _run_episodes(env, 3, succeed=False):  # the share at 0: every episode a demo start
         assert episode["reset"]["forward_placement"] == -1 and episode["reset"]["demo_start"] >= 0
     assert pool.episodes == 0 and pool.window == [] and schedule.episodes == 3
+    pool.scale = 1.0  # every episode the pool's: the demo-start curriculum leaves them alone
+    for episode in _run_episodes(env, 3, succeed=False):
+        assert episode["reset"]["forward_placement"] >= 0 and episode["reset"]["demo_start"] == -1
+    assert pool.episodes == 3 and schedule.episodes == 3

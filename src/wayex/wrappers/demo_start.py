@@ -26,7 +26,9 @@ class DemoStartWrapper(gym.Wrapper):
     (success or time-out) is counted by the schedule.
 
     Every ``info`` of a demo-start episode, the reset's included, carries ``demo_start``: the index
-    of the demo state it started from, and -1 in the other episodes. Knowledge expansion does not
+    of the demo state it started from, and -1 in the other episodes. An episode the forward
+    curriculum places from its pool (``--forward-share``: the reset's ``options`` hold
+    ``forward_placement``) is left as it is, with no draw. Knowledge expansion does not
     count demo-start episodes (their start is not the start/goal whose noise it widens).
 
     :param env: a task env whose ``unwrapped`` restores simulator states (Meta-World).
@@ -54,7 +56,8 @@ class DemoStartWrapper(gym.Wrapper):
         # alike in both kinds of episode, so the run stays reproducible
         obs, info = self.env.reset(**kwargs)
         self.current_start = -1
-        if self.rng.random() < self.schedule.config.probability:
+        pooled = (kwargs.get("options") or {}).get("forward_placement", -1) >= 0  # the forward curriculum's episode
+        if not pooled and self.rng.random() < self.schedule.config.probability:
             self.current_start = self.schedule.draw(self.rng)
             assert self.demo.simulator_states is not None and self.demo.placement is not None
             obs, info = self.env.unwrapped.restore_simulator_state(  # type: ignore[attr-defined]

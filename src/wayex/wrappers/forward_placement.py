@@ -10,6 +10,9 @@ import numpy as np
 from wayex.curriculum import started_from_demo
 from wayex.forward_curriculum import PlacementPool
 
+POOL_OPTION = "forward_placement"
+"""The key of ``reset``'s ``options`` that tells the wrappers inside that the episode is the pool's."""
+
 
 class ForwardPlacementWrapper(gym.Wrapper):
     """At each reset, :meth:`PlacementPool.draw` decides whether the episode starts/goals at a
@@ -18,9 +21,9 @@ class ForwardPlacementWrapper(gym.Wrapper):
 
     Every ``info`` of a pool episode, the reset's included, carries ``forward_placement``: the
     placement's index, and -1 in the other episodes. Knowledge expansion does not count pool
-    episodes (their start/goal is not the demo's noised one). An episode that the demo-start
-    curriculum starts from a demo state (wrapped inside this one) is neither: its placement is the
-    demo's. A pool placement the task places elsewhere (Meta-World rejects object and goal too
+    episodes (their start/goal is not the demo's noised one). The demo-start curriculum, wrapped
+    inside this one, leaves a pool episode alone (the reset's ``options`` name its placement) and
+    draws its demo starts among the other episodes; a demo-start episode counts for neither. A pool placement the task places elsewhere (Meta-World rejects object and goal too
     close) is never drawn again.
 
     :param env: a task env (:class:`~wayex.tasks.base.TaskEnv` underneath), maybe wrapped by the demo-start curriculum.
@@ -39,6 +42,8 @@ class ForwardPlacementWrapper(gym.Wrapper):
         task = self.env.unwrapped
         if index is not None:
             task.place_next(self.pool.placements[index])  # type: ignore[attr-defined]
+            # the demo-start curriculum inside leaves a pool episode at its placement
+            kwargs["options"] = {**(kwargs.get("options") or {}), POOL_OPTION: index}
         obs, info = self.env.reset(**kwargs)
         self.current = -1
         if index is not None and not started_from_demo(info):
