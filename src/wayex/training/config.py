@@ -281,7 +281,8 @@ class RunFolderSettings:
 
 PARTS: dict[str, type] = {
     "demo": DemoSettings, "reward": RewardSettings, "target": TargetSettings, "expansion": ExpansionConfig,
-    "demo_starts": DemoStartConfig, "forward": ForwardCurriculumConfig, "agent": AgentSettings, "eval": EvalSettings, "run": RunFolderSettings,
+    "demo_starts": DemoStartConfig, "forward": ForwardCurriculumConfig, "agent": AgentSettings, "eval": EvalSettings,
+    "run": RunFolderSettings,
 }
 """TrainConfig's sub-configs by field name."""
 REWARD_PARTS: dict[str, type] = {"growth": ThresholdGrowth, "near": NearValue, "inside": InsideValue}
@@ -349,8 +350,8 @@ class TrainConfig:
         The tag is ``wayex-<target>[-<algo>]`` for WayEx (the algorithm only when not SAC),
         ``<method>-d<demos>`` for the methods that learn from demo transitions, the method otherwise,
         and ends in ``-ds<p>`` with demo starts, ``-fs<p>`` with a share of full-distribution
-        episodes and ``-fc<p>`` with the forward curriculum, so that runs with and without a curriculum do not share a folder; a preset other
-        than ``wayex`` leads it.
+        episodes and ``-fc<p>`` with the forward curriculum, so that runs with and without a
+        curriculum do not share a folder; a preset other than ``wayex`` leads it.
         """
         from wayex.methods import get_method
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Any, Protocol
 
 import gymnasium as gym
+import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from wayex.curriculum import (
@@ -169,7 +170,7 @@ class ForwardCurriculum:
     state_key = "forward"
     state_file: str | None = FORWARD_FILE
 
-    def __init__(self, *, config: ForwardCurriculumConfig, placements: Any, seed: int) -> None:
+    def __init__(self, *, config: ForwardCurriculumConfig, placements: np.ndarray, seed: int) -> None:
         self.pool = PlacementPool(config, placements=placements)
         self.seed = seed
         self.wrapper: ForwardPlacementWrapper | None = None
