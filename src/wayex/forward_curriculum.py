@@ -31,6 +31,8 @@ TEMPERATURE = 0.1
 transform with RFCL's temperature): nearly every draw goes to the best-scored group."""
 STALENESS = 0.1
 """Share of the priority given by how long ago each placement was drawn (PLR's staleness, RFCL's coefficient)."""
+POOL_KEY = "forward_placement"
+"""The key, in a step's ``info`` and in a reset's ``options``, of the episode's pool placement (its index; -1: none)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -186,7 +188,7 @@ class PlacementPool:
 def from_forward_pool(info: dict[str, Any]) -> bool:
     """Whether a step's ``info`` is of an episode placed from the forward curriculum's pool (its
     ``info["forward_placement"]`` is the placement's index, -1 otherwise)."""
-    return info.get("forward_placement", -1) >= 0
+    return info.get(POOL_KEY, -1) >= 0
 
 
 class ForwardCurriculumCallback(BaseCallback):

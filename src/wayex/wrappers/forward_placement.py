@@ -8,10 +8,7 @@ import gymnasium as gym
 import numpy as np
 
 from wayex.curriculum import started_from_demo
-from wayex.forward_curriculum import PlacementPool
-
-POOL_OPTION = "forward_placement"
-"""The key of ``reset``'s ``options`` that tells the wrappers inside that the episode is the pool's."""
+from wayex.forward_curriculum import POOL_KEY, PlacementPool
 
 
 class ForwardPlacementWrapper(gym.Wrapper):
@@ -23,10 +20,12 @@ class ForwardPlacementWrapper(gym.Wrapper):
     placement's index, and -1 in the other episodes. Knowledge expansion does not count pool
     episodes (their start/goal is not the demo's noised one). The demo-start curriculum, wrapped
     inside this one, leaves a pool episode alone (the reset's ``options`` name its placement) and
-    draws its demo starts among the other episodes; a demo-start episode counts for neither. A pool placement the task places elsewhere (Meta-World rejects object and goal too
-    close) is never drawn again.
+    draws its demo starts among the other episodes; a demo-start episode counts for neither. A pool
+    placement the task places elsewhere (Meta-World rejects object and goal too close) is never
+    drawn again.
 
-    :param env: a task env (:class:`~wayex.tasks.base.TaskEnv` underneath), maybe wrapped by the demo-start curriculum.
+    :param env: a task env (:class:`~wayex.tasks.base.TaskEnv` underneath), maybe wrapped by the
+        demo-start curriculum.
     :param pool: the curriculum's state (kept outside, so that the run can save it).
     :param seed: seed of the draws (whether an episode is the pool's, and which placement).
     """
@@ -43,7 +42,7 @@ class ForwardPlacementWrapper(gym.Wrapper):
         if index is not None:
             task.place_next(self.pool.placements[index])  # type: ignore[attr-defined]
             # the demo-start curriculum inside leaves a pool episode at its placement
-            kwargs["options"] = {**(kwargs.get("options") or {}), POOL_OPTION: index}
+            kwargs["options"] = {**(kwargs.get("options") or {}), POOL_KEY: index}
         obs, info = self.env.reset(**kwargs)
         self.current = -1
         if index is not None and not started_from_demo(info):
@@ -51,12 +50,12 @@ class ForwardPlacementWrapper(gym.Wrapper):
                 self.current = index
             else:
                 self.pool.reject(index)
-        info["forward_placement"] = self.current
+        info[POOL_KEY] = self.current
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
-        info["forward_placement"] = self.current
+        info[POOL_KEY] = self.current
         if terminated or truncated:
             success = bool(info.get("is_success", False))
             if self.current >= 0:
