@@ -45,7 +45,7 @@ class ForwardPlacementWrapper(gym.Wrapper):
             kwargs["options"] = {**(kwargs.get("options") or {}), POOL_KEY: index}
         obs, info = self.env.reset(**kwargs)
         self.current = -1
-        if index is not None and not started_from_demo(info):
+        if index is not None:  # never a demo start: the demo-start wrapper leaves a pool episode alone
             if np.allclose(task.current_placement, self.pool.placements[index]):  # type: ignore[attr-defined]
                 self.current = index
             else:
