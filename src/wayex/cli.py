@@ -80,6 +80,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.resume is None:
         if args.restart:
             raise WayexError("--restart begins a run folder's run again: give it with --resume RUN_DIR")
+        if args.branch is not None:
+            raise WayexError("--branch NEW_DIR trains on from another run's checkpoint: give that run with --resume RUN_DIR")
         if args.task is None:
             raise WayexError("wayex train needs a task id (see `wayex tasks`), or --resume RUN_DIR to continue a run")
         from wayex.training.settings import describe_settings, resolve_settings
@@ -95,6 +97,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         saved = read_config(args.resume)
         if args.task is not None and args.task != saved.task:
             raise WayexError(f"--resume {args.resume}: that run trains {saved.task!r}, not {args.task!r}")
+        if args.branch is not None:
+            return _branch(args)
         given = [name for name in given_settings(args) if name not in RESUME_KEEPS and name != "task"]
         if given:
             options = ", ".join("--" + name.replace("_", "-") for name in given)
@@ -110,13 +114,30 @@ def _cmd_train(args: argparse.Namespace) -> int:
             print("the run had already finished: nothing to resume")
         elif result.resumed_from_step is not None:
             print(f"resumed from the checkpoint at step {result.resumed_from_step}")
+    _print_result(result)
+    return 0
+
+
+def _branch(args: argparse.Namespace) -> int:
+    from wayex.training.branch import branch_run
+
+    if args.restart:
+        raise WayexError("--branch trains on from RUN_DIR's checkpoint; --restart begins a run again: give one of them")
+    changes = {name: value for name, value in given_settings(args).items() if name not in RESUME_KEEPS and name != "task"}
+    options = {name: getattr(args, name, None) for name in RESUME_KEEPS}
+    result = branch_run(args.resume, args.branch, changes=changes, **options)
+    print(f"branched from {args.resume} at step {result.resumed_from_step}")
+    _print_result(result)
+    return 0
+
+
+def _print_result(result: Any) -> None:
     last = result.evaluations[-1]
     print(f"run folder: {result.run_dir}")
     full = last.get("success_full")  # None (a fresh row) or NaN (read back) without full-distribution evaluations
     if full is not None and math.isfinite(full):
         print(f"final success on the full start/goal distribution: {full:.2f}")
     print(f"final success at the demo's start/goal: {last['success_demo']:.2f} (at sigma {last['sigma']:.3f}: {last['success_sigma']:.2f})")
-    return 0
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
@@ -303,6 +324,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="continue an interrupted run from its last checkpoint, with the settings of its config.yaml")
     train.add_argument("--restart", action="store_true", help="with --resume: begin the run again from step 0 with its "
                        "config.yaml, its earlier files moved into RUN_DIR/previous-<n>/ (the way on from a damaged checkpoint)")
+    train.add_argument("--branch", type=Path, default=None, metavar="NEW_DIR",
+                       help="with --resume: train a new run in NEW_DIR from RUN_DIR's checkpoint (RUN_DIR is only read), "
+                            "with --learning-rate, --tau, --batch-size, --target-entropy or --far-bootstrap changed; "
+                            "NEW_DIR/branch.json says what changed")
     train.add_argument("--help-config", action="store_true",
                        help="print every resolved setting of this run and where it came from (given, task, preset, default), then exit")
     add_setting_options(train, skip={"task"})

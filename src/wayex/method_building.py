@@ -113,3 +113,31 @@ def algorithm_kwargs(method: MethodSpec, config: TrainConfig, algo: str) -> dict
             replay_buffer_kwargs={"n_sampled_goal": agent.her_goals, "goal_selection_strategy": "future"},
         )
     return kwargs
+
+
+BRANCH_SETTINGS = ("learning_rate", "tau", "batch_size", "target_entropy", "far_bootstrap")
+"""The settings a model loaded from a checkpoint takes from the run's config rather than from its
+file: those a branch of a run may change (:func:`wayex.training.branch.branch_run`), none of which
+changes a network, the replay buffer or the waypoints."""
+
+
+def loaded_model_kwargs(method: MethodSpec, config: TrainConfig, algo: str) -> dict[str, Any]:
+    """The arguments of :data:`BRANCH_SETTINGS` that ``cls.load`` sets on a model loaded from a
+    checkpoint (SB3's ``load(**kwargs)``: set before ``_setup_model``, so that a new learning rate
+    makes a new schedule). On a plain resume they equal what the model was saved with.
+
+    :param method: the run's method.
+    :param config: the run's config.
+    :param algo: the run's algorithm.
+    """
+    kwargs = algorithm_kwargs(method, config, algo)
+    chosen = {name: kwargs[name] for name in ("learning_rate", "tau", "batch_size", "target_entropy") if name in kwargs}
+    if has_entropy_term(method, algo) and "target_entropy" not in chosen:
+        chosen["target_entropy"] = "auto"  # SB3's -dim(A), recomputed by _setup_model as at the start
+    if "far_bootstrap" in kwargs:
+        from wayex.algorithms.targets import TargetMode
+
+        far = kwargs["far_bootstrap"]
+        # WayExBase's own rule for None: __init__ does not run on the loaded attributes
+        chosen["far_bootstrap"] = TargetMode(kwargs["target_mode"]) is not TargetMode.REWARD if far is None else bool(far)
+    return chosen

@@ -20,6 +20,7 @@ from wayex.demo import Demonstration, load_demos
 from wayex.errors import ConfigError, DemoError, RunFolderError
 from wayex.experts import record_demos
 from wayex.methods import FlatObservationPolicy, build_model, check_task, get_method, replay_capacity, training_class, wrap_env
+from wayex.method_building import loaded_model_kwargs
 from wayex.reward import WaypointRewarder
 from wayex.tasks import get_task
 from wayex.wrappers import WaypointObservationPolicy
@@ -199,7 +200,9 @@ def load_checkpoint_model(checkpoint: Checkpoint, method: Any, config: TrainConf
     """
     cls = training_class(method, config)  # the class train() built: --fast-update's CriticTargetSAC included
     # force_reset (SB3's default with an env): the env starts a new episode, see docs/design.md
-    model = cls.load(checkpoint.path / ckpt.MODEL_FILE, env=vec_env, device=config.agent.device)
+    # the settings a branch may change come from the config; on a plain resume they are the file's own
+    model = cls.load(checkpoint.path / ckpt.MODEL_FILE, env=vec_env, device=config.agent.device,
+                     **loaded_model_kwargs(method, config, config.agent.algo))
     # load() reseeds the model and asks the vec env to reseed its env at the next reset (SB3's
     # set_random_seed): that reset would replace the placement and np_random generators that
     # restore_rng puts back, so the first episode after a resume draws from the restored ones

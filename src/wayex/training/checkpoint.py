@@ -169,12 +169,17 @@ def _write_partial(
             (partial / name).write_text(json.dumps(data))
     with writing(final / STATE_FILE), open(partial / STATE_FILE, "wb") as handle:
         pickle.dump(state, handle, protocol=pickle.HIGHEST_PROTOCOL)
+    _write_manifest(partial, final, timesteps=int(model.num_timesteps))
+
+
+def _write_manifest(partial: Path, final: Path, *, timesteps: int) -> None:
+    """Sync every file of ``partial`` and write its manifest, the last file of a complete checkpoint."""
     files, checksums = {}, {}
     for path in sorted(partial.iterdir()):
         with writing(final / path.name):
             checksums[path.name] = _fsync_file(path)
         files[path.name] = path.stat().st_size
-    manifest = {"format": FORMAT_VERSION, "timesteps": int(model.num_timesteps), "files": files, "sha256": checksums}
+    manifest = {"format": FORMAT_VERSION, "timesteps": timesteps, "files": files, "sha256": checksums}
     # the manifest is the last file written: a folder without it is incomplete
     with writing(final / MANIFEST_FILE):
         write_bytes_atomic(partial / MANIFEST_FILE, lambda handle: handle.write(json.dumps(manifest, indent=2).encode()))
@@ -201,6 +206,39 @@ def _install(complete: Path, run_dir: Path) -> Path:
     if previous.exists():
         shutil.rmtree(previous)
     return final
+
+
+def copy_checkpoint(checkpoint: Checkpoint, run_dir: Path, *, config: dict[str, Any]) -> Path:
+    """Write a copy of ``checkpoint`` as ``run_dir/checkpoint/``, its settings replaced by ``config``
+    (a branch of a run, :func:`wayex.training.branch.branch_run`), whole or not at all.
+
+    The files are copied into a partial folder, :data:`CONFIG_COPY_FILE` is written anew and the
+    manifest last, with every file's size and SHA-256 as it now is; the folder is then renamed into
+    place, as :func:`write_checkpoint` does.
+
+    :param checkpoint: the checkpoint to copy (checked whole by :func:`resume_checkpoint`).
+    :param run_dir: the run folder that receives it.
+    :param config: the settings the copy is to be trained with (``TrainConfig.to_dict()``).
+    :return: the new checkpoint folder.
+    """
+    partial, final = run_dir / f"{PARTIAL_PREFIX}-{os.getpid()}", run_dir / CHECKPOINT_DIR
+    with writing(final):
+        if partial.exists():
+            shutil.rmtree(partial)
+        partial.mkdir(parents=True)
+    try:
+        for name in checkpoint.files:
+            if name not in (CONFIG_COPY_FILE, MANIFEST_FILE):
+                with writing(final / name):
+                    shutil.copy2(checkpoint.path / name, partial / name)
+        with writing(final / CONFIG_COPY_FILE):
+            (partial / CONFIG_COPY_FILE).write_text(json.dumps(config))
+        _write_manifest(partial, final, timesteps=checkpoint.timesteps)
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
+    with writing(final):
+        return _install(partial, run_dir)
 
 
 def checkpoint_problem(folder: Path, *, checksums: bool = True) -> str | None:
