@@ -75,6 +75,26 @@ def test_success_pays_zero_and_terminates_without_truncation(demo):
     np.testing.assert_allclose(info["features"], demo.states[-1], atol=1e-4)
 
 
+def test_a_demo_state_is_restored_and_the_demo_finishes_from_it(demo):
+    assert demo.simulator_states is not None and demo.simulator_states.shape[0] == demo.num_states
+    env = make_env(TASK, seed=5)
+    env.set_sigma(0.3)  # the restored episode is the demo's, whatever placement the last reset drew
+    for start in (0, demo.num_states // 2, demo.num_states - 2):
+        env.reset(seed=1)
+        obs, info = env.restore_simulator_state(demo.simulator_states[start], placement=demo.placement)
+        np.testing.assert_array_equal(env.simulator_state(), demo.simulator_states[start])
+        np.testing.assert_allclose(env.current_placement, demo.placement)
+        # Fetch reads a step's positions before its last substep, the restore after it
+        np.testing.assert_allclose(obs, demo.observations[start], atol=5e-3)
+        np.testing.assert_allclose(info["features"], demo.states[start], atol=5e-3)
+        for action in demo.actions[start:]:
+            obs, reward, terminated, _, info = env.step(action.astype(np.float32))
+        np.testing.assert_allclose(obs, demo.observations[-1], atol=5e-3)
+        assert info["is_success"] and terminated and reward == 0.0
+    with pytest.raises(ValueError, match=r"entries, got \d+: .*Record the demonstration again"):
+        env.restore_simulator_state(demo.simulator_states[0][:-1], placement=demo.placement)
+
+
 def test_features_have_the_documented_meaning(demo):
     names = get_task(TASK).spec.feature_names
     obs = demo.observations[0]

@@ -280,5 +280,5 @@ def test_a_demo_state_is_restored_exactly_and_the_demo_finishes_from_it(task, pa
 
 def test_families_without_state_restore_say_so(point_env):
     assert point_env.simulator_state() is None
-    with pytest.raises(NotImplementedError, match="Meta-World tasks only"):
+    with pytest.raises(NotImplementedError, match="fetch, metaworld, robosuite tasks only"):
         point_env.restore_simulator_state(np.zeros(3), placement=np.zeros(2))

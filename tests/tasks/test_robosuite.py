@@ -187,6 +187,32 @@ def test_record_two_demos_with_actions():
     assert not np.array_equal(demos[0].placement, demos[1].placement)
 
 
+@pytest.mark.parametrize("task", TASKS)
+def test_a_demo_state_is_restored_and_the_demo_replays_from_it(task):
+    demo = record_demos(task, episodes=1, seed=0)[0]
+    assert demo.simulator_states is not None and demo.simulator_states.shape[0] == demo.num_states
+    env = make_env(task, seed=5)
+    env.set_sigma(0.3)  # the restored episode is the demo's, whatever placement the last reset drew
+    for start in (0, demo.num_states // 2, demo.num_states - 2):
+        env.reset(seed=1)
+        env.step(env.action_space.sample())  # a gripper command of another episode, which the state replaces
+        obs, info = env.restore_simulator_state(demo.simulator_states[start], placement=demo.placement)
+        np.testing.assert_array_equal(env.simulator_state(), demo.simulator_states[start])
+        np.testing.assert_allclose(env.current_placement, demo.placement)
+        # robosuite reads a step's observation before its last substep, the restore after it
+        np.testing.assert_allclose(obs, demo.observations[start], atol=5e-3)
+        np.testing.assert_allclose(info["features"], demo.states[start], atol=5e-3)
+        for index, action in enumerate(demo.actions[start:], start + 1):
+            obs, reward, terminated, _, info = env.step(action.astype(np.float32))
+            # up to the solver's warm start, which the episode before leaves (a few 1e-6)
+            np.testing.assert_allclose(env.simulator_state(), demo.simulator_states[index], atol=1e-4)
+        np.testing.assert_allclose(obs, demo.observations[-1], atol=1e-3)
+        assert info["is_success"] and terminated and reward == 0.0
+    with pytest.raises(ValueError, match=r"entries, got \d+: .*Record the demonstration again"):
+        env.restore_simulator_state(demo.simulator_states[0][:-1], placement=demo.placement)
+    env.close()
+
+
 def test_wayex_trains_a_few_hundred_steps_on_rs_lift_saves_and_loads(tmp_path):
     from wayex.training import load_run, resolve_config, train
 

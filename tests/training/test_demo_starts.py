@@ -44,6 +44,19 @@ def test_demo_start_episodes_move_the_start_back_are_not_counted_by_expansion_an
 
 
 @pytest.mark.integration
+@pytest.mark.parametrize("task", ["pick-and-place", "rs-door"])
+def test_fetch_and_robosuite_runs_start_episodes_from_their_demos_states(task, tmp_path):
+    out = tmp_path / "run"
+    tiny = {**TINY, "eval_freq": 150, "learning_starts": 100}
+    train(resolve_config(task=task, out=str(out), steps=300, seed=1, demo_starts=1.0, demo_start_window=1,
+                         demo_start_min_success=0.0, demo_start_step=2, **tiny))
+    demo_states = load_demos(out / "demo.npz")[0].num_states
+    starts = [int(row["demo_start"]) for row in csv.DictReader(open(out / "evaluations.csv"))]
+    # every episode of a window of one moved the start back by 2 states from the demo's last but one
+    assert starts[0] == demo_states - 1 - 2 and starts[-1] < starts[0] and starts == sorted(starts, reverse=True)
+
+
+@pytest.mark.integration
 def test_the_cli_trains_with_demo_starts_and_saves_them_in_the_config(tmp_path):
     out = tmp_path / "cli"
     assert main(["train", "door-open", "--steps", "300", "--demo-starts", "0.5", "--demo-start-step", "3", "--out", str(out),
@@ -84,9 +97,19 @@ def test_the_demo_start_entropy_callback_waits_for_the_demos_first_state():
     assert callback.model.logger.name_to_value["wayex/target_entropy"] == -4.0
 
 
-def test_demo_starts_are_refused_where_they_cannot_work(tmp_path):
-    with pytest.raises(ConfigError, match="only the Meta-World tasks"):
-        resolve_config(task="pick-and-place", demo_starts=0.5)
+def test_demo_starts_are_refused_where_they_cannot_work(tmp_path, monkeypatch):
+    import dataclasses
+
+    from wayex.tasks import get_task
+    from wayex.training import config_checks
+
+    for task in ("pick-and-place", "rs-lift", "rs-door", "door-open"):  # the MuJoCo families restore states
+        assert resolve_config(task=task, demo_starts=0.5).demo_starts.probability == 0.5
+    fake = dataclasses.replace(get_task("door-open").spec, family="fake")  # a family without a simulator state
+    monkeypatch.setattr(config_checks, "_task_spec", lambda task: fake)
+    with pytest.raises(ConfigError, match="only the Meta-World, Fetch and robosuite tasks can do; 'door-open' is a fake task"):
+        resolve_config(task="door-open", demo_starts=0.5)
+    monkeypatch.undo()
     with pytest.raises(ConfigError, match=r"--demo-starts is a share of the training episodes, in \(0, 1\] \(0: no demo starts\)"):
         resolve_config(demo_starts=1.5)
     with pytest.raises(ConfigError, match="--demo-start-step"):

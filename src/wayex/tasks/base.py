@@ -48,6 +48,10 @@ class GoalLayout:
     """(achieved (..., G), desired (..., G)) -> bool (...): the task's own success test, vectorised."""
 
 
+SIMULATOR_STATE_FAMILIES = frozenset({"metaworld", "fetch", "robosuite"})
+"""The task families whose envs implement :meth:`TaskEnv.simulator_state` and its restore."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class TaskSpec:
     """The facts of a task that do not need a simulator."""
@@ -85,6 +89,12 @@ class TaskSpec:
     def num_features(self) -> int:
         """K, the width of a demonstration state."""
         return len(self.feature_names)
+
+    @property
+    def restores_simulator_states(self) -> bool:
+        """Whether its env puts a recorded simulator state back (``--demo-starts``): the MuJoCo
+        families do (Meta-World, Fetch, robosuite), the test families do not."""
+        return self.family in SIMULATOR_STATE_FAMILIES
 
 
 @dataclass(frozen=True)
@@ -153,7 +163,8 @@ class TaskEnv(gym.Env, abc.ABC):
         :raises NotImplementedError: where :meth:`simulator_state` returns None.
         """
         raise NotImplementedError(
-            f"{self.spec_.task_id}: restoring a simulator state is implemented for the Meta-World tasks only"
+            f"{self.spec_.task_id}: restoring a simulator state is implemented for the "
+            f"{', '.join(sorted(SIMULATOR_STATE_FAMILIES))} tasks only"
         )
 
     def set_sigma(self, sigma: float) -> None:

@@ -226,6 +226,35 @@ class FetchTaskEnv(StoredPlacementTaskEnv):
             if not fetch_goal_reached(start, placement[2:5]):
                 return placement
 
+    def simulator_state(self) -> np.ndarray:
+        """qpos, qvel and the gripper's mocap position and quaternion (the target the actions move);
+        with the goal, which the placement sets, Fetch's observation is a function of them."""
+        data = self._fetch.data
+        return np.concatenate([data.qpos, data.qvel, data.mocap_pos.ravel(), data.mocap_quat.ravel()])
+
+    def restore_simulator_state(self, state: np.ndarray, *, placement: np.ndarray) -> tuple[np.ndarray, dict]:
+        fetch, data = self._fetch, self._fetch.data
+        sizes = (fetch.model.nq, fetch.model.nv, data.mocap_pos.size, data.mocap_quat.size)
+        state = np.asarray(state, dtype=np.float64).reshape(-1)
+        if state.size != sum(sizes):
+            raise ValueError(
+                f"{self.spec_.task_id}: a simulator state has {sum(sizes)} entries, got {state.size}: "
+                "was it recorded on another task or gymnasium-robotics version? Record the demonstration again"
+            )
+        qpos, qvel, mocap_pos, mocap_quat = np.split(state, np.cumsum(sizes)[:-1])
+        # the episode's placement (its goal too), without a draw from the placement generator
+        self._placement = np.asarray(placement, dtype=np.float64).copy()
+        fetch.placement = self._placement
+        fetch.reset(seed=None)
+        data.qpos[:], data.qvel[:] = qpos, qvel
+        data.mocap_pos[:] = mocap_pos.reshape(data.mocap_pos.shape)
+        data.mocap_quat[:] = mocap_quat.reshape(data.mocap_quat.shape)
+        fetch._mujoco.mj_forward(fetch.model, data)
+        self._steps = 0
+        obs = self._flat(fetch._get_obs())
+        success = bool(fetch_goal_reached(obs[OBJECT], obs[GOAL]))
+        return obs.astype(np.float32), {"features": self.features(obs), "is_success": success}
+
     def _flat(self, fetch_obs: dict[str, np.ndarray]) -> np.ndarray:
         return np.concatenate([fetch_obs["observation"], fetch_obs["desired_goal"]]).astype(np.float64)
 

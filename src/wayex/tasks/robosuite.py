@@ -83,6 +83,10 @@ _IMPORT_NOISE = (
 )
 
 
+PANDA_FINGERS = 2
+"""Entries of the Panda gripper's integrated command, one per finger (part of a simulator state)."""
+
+
 class _ImportNoiseFilter(logging.Filter):
     def filter(self, record: logging.LogRecord) -> bool:
         message = record.getMessage()
@@ -230,6 +234,53 @@ class RobosuiteTaskEnv(StoredPlacementTaskEnv):
         obs = self._flatten(self._rs.reset())
         self._steps = 0
         return obs.astype(np.float32), {"features": self.features(obs), "is_success": False}
+
+    def _grippers(self) -> list[Any]:
+        return [gripper for robot in self._rs.robots for _, gripper in sorted(robot.gripper.items())]
+
+    def simulator_state(self) -> np.ndarray:
+        """robosuite's flattened MuJoCo state (time, qpos, qvel), then each gripper's integrated
+        command (the Panda gripper moves its command by a fixed speed towards the action's sign at
+        every step, so the command is state). OSC's goal keeps none: it is set anew from the pose reached."""
+        # one command per finger (it starts as one zero for both, before the first step)
+        commands = [np.broadcast_to(np.ravel(gripper.current_action), (PANDA_FINGERS,)) for gripper in self._grippers()]
+        return np.concatenate([np.asarray(self._rs.sim.get_state().flatten(), dtype=np.float64), *commands])
+
+    def restore_simulator_state(self, state: np.ndarray, *, placement: np.ndarray) -> tuple[np.ndarray, dict]:
+        sim = self._rs.sim
+        size = self.simulator_state().size
+        state = np.asarray(state, dtype=np.float64).reshape(-1)
+        if state.size != size:
+            raise ValueError(
+                f"{self.spec_.task_id}: a simulator state has {size} entries, got {state.size}: "
+                "was it recorded on another task or robosuite version? Record the demonstration again"
+            )
+        # the episode's placement, without a draw from the placement generator
+        self._placement = np.asarray(placement, dtype=np.float64).copy()
+        self._sampler.placement = self._placement
+        self._rs.reset()
+        grippers = self._grippers()
+        flat_size = size - PANDA_FINGERS * len(grippers)
+        sim.set_state_from_flattened(state[:flat_size])
+        for index, gripper in enumerate(grippers):
+            start = flat_size + PANDA_FINGERS * index
+            gripper.current_action = state[start : start + PANDA_FINGERS].copy()
+        sim.forward()
+        for robot in self._rs.robots:
+            controllers = robot.composite_controller
+            for part in controllers.part_controllers.values():
+                part.update(force=True)  # each controller caches the pose it reads: read the restored one
+            controllers.reset()  # OSC's goal and the gripper's from the restored pose
+        # A forced read advances each observable's sampling clock by a model step: put the clocks
+        # back as the reset left them (the phase every policy step returns to), or later steps
+        # would sample their observations at another substep than the demo's did.
+        observables = list(self._rs._observables.values())
+        clocks = [(o._time_since_last_sample, o._sampled, o._current_delay) for o in observables]
+        obs = self._flatten(self._rs._get_observations(force_update=True))
+        for observable, (since, sampled, delay) in zip(observables, clocks):
+            observable._time_since_last_sample, observable._sampled, observable._current_delay = since, sampled, delay
+        self._steps = 0
+        return obs.astype(np.float32), {"features": self.features(obs), "is_success": bool(self._rs._check_success())}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)

@@ -65,10 +65,10 @@ def check_train_config(config: TrainConfig) -> None:
                 "--demo-start-target-entropy changes the target of SAC's tuned entropy coefficient: it needs "
                 f"--algo sac, tqc or crossq with --ent-coef auto (got {config.method} on {agent.algo}, --ent-coef {agent.ent_coef})"
             )
-        if spec is not None and spec.family != "metaworld":
+        if spec is not None and not spec.restores_simulator_states:
             raise ConfigError(
-                f"--demo-starts restores the demo's simulator states, which only the Meta-World tasks can do; "
-                f"{config.task!r} is a {spec.family} task"
+                f"--demo-starts restores the demo's simulator states, which only the Meta-World, Fetch and robosuite "
+                f"tasks can do; {config.task!r} is a {spec.family} task"
             )
     if config.forward is not None and config.expansion is not None and config.expansion.full_share > 0:
         raise ConfigError(

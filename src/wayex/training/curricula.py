@@ -214,7 +214,7 @@ def _demo_starts(config: TrainConfig, demo: Demonstration, env: Any) -> DemoStar
         return None
     probe = env.simulator_state()
     if probe is None:
-        raise ConfigError(f"--demo-starts: {config.task!r} cannot restore a simulator state (the Meta-World tasks can)")
+        raise ConfigError(f"--demo-starts: {config.task!r} cannot restore a simulator state (the Meta-World, Fetch and robosuite tasks can)")
     if demo.simulator_states is None:
         raise DemoError(
             f"--demo-starts {starts.probability:g} (given, or the task's own: `wayex tasks`) needs the demo's "
