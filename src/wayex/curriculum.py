@@ -17,6 +17,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from wayex.forward_curriculum import from_forward_pool
+from wayex.success_window import close_window
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -74,14 +75,13 @@ class SigmaSchedule:
         :param success: whether the episode reached the goal.
         :return: True when this episode closed a window (sigma may have changed).
         """
-        self.window.append(bool(success))
         self.episodes += 1
-        if len(self.window) < self.config.window_episodes:
+        rate = close_window(self.window, success, self.config.window_episodes)
+        if rate is None:
             return False
-        self.last_window_success_rate = float(np.mean(self.window))
-        if self.last_window_success_rate >= self.config.min_success_rate:
+        self.last_window_success_rate = rate
+        if rate >= self.config.min_success_rate:
             self.sigma += self.config.sigma_step
-        self.window = []
         return True
 
     def state_dict(self) -> dict[str, Any]:
@@ -169,13 +169,12 @@ class DemoStartSchedule:
         :param success: whether it reached the goal.
         :return: True when this episode moved the start back.
         """
-        self.window.append(bool(success))
         self.episodes += 1
-        if len(self.window) < self.config.window_episodes:
+        rate = close_window(self.window, success, self.config.window_episodes)
+        if rate is None:
             return False
-        self.last_window_success_rate = float(np.mean(self.window))
-        self.window = []
-        if self.last_window_success_rate >= self.config.min_success_rate and self.start > 0:
+        self.last_window_success_rate = rate
+        if rate >= self.config.min_success_rate and self.start > 0:
             self.start = max(0, self.start - self.config.step)
             return True
         return False

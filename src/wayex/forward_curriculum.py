@@ -19,6 +19,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from wayex.success_window import close_window
+
 SCORE_EPISODES = 5
 """A placement's score reads its last this many episodes (RFCL's ``success_once_score``)."""
 MASTERED = 0.75
@@ -142,11 +144,10 @@ class PlacementPool:
         :param success: whether it reached the goal.
         :return: True when this episode closed a window (the share may have changed).
         """
-        self.window.append(bool(success))
-        if len(self.window) < self.config.window_episodes:
+        rate = close_window(self.window, success, self.config.window_episodes)
+        if rate is None:
             return False
-        self.scale = float(np.mean(self.window))
-        self.window = []
+        self.scale = rate
         return True
 
     def reject(self, index: int) -> None:
