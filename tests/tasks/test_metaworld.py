@@ -242,6 +242,26 @@ def test_a_rejected_pool_placement_is_followed_by_a_draw_even_at_the_demo_s_sigm
     assert pool.rejected.tolist() == [True, False]
 
 
+def test_a_rejected_full_distribution_draw_is_drawn_again_at_the_demo_s_sigma_0():
+    """--expansion-full-share at sigma 0: two thirds of box-close's uniform draws are rejected, and
+    none of them is the demo's placement, which comes again on every try."""
+    env = make_env("metaworld/box-close-v3", seed=0)
+    env.reset(seed=0)
+    accepted = env.current_placement
+    env.set_placement("demo", accepted)
+    env.set_full_share(0.9)
+    sources = []
+    for seed in range(20):
+        env.reset(seed=seed)
+        sources.append(env.last_placement_source)
+        assert np.linalg.norm(env.current_placement[:2] - env.current_placement[3:5]) >= 0.25
+    assert {"uniform", "demo"} <= set(sources)
+    env.set_full_share(0.0)
+    env.set_placement("demo", env.placement_low)  # the demo's own placement rejected: refused, as before
+    with pytest.raises(TaskError, match="rejects the placement"):
+        env.reset(seed=0)
+
+
 def test_measure_expert_counts_successes():
     assert measure_expert("metaworld/reach-v3", episodes=3, seed=0) == 1.0
     with pytest.raises(ValueError, match="episodes"):

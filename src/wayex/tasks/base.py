@@ -127,6 +127,9 @@ class TaskEnv(gym.Env, abc.ABC):
         self.demo_placement: np.ndarray | None = None
         self._placement_rng = np.random.default_rng()
         self._next_placement: np.ndarray | None = None
+        self.last_placement_source: Literal["given", "uniform", "demo"] = "uniform"
+        """Where :meth:`sample_placement`'s last placement came from: :meth:`place_next`, a draw
+        from the full range, or the demo's placement with Eq. 4's noise."""
 
     @abc.abstractmethod
     def features(self, observation: np.ndarray) -> np.ndarray:
@@ -251,13 +254,17 @@ class TaskEnv(gym.Env, abc.ABC):
         env's seeded generator."""
         if self._next_placement is not None:
             placement, self._next_placement = self._next_placement, None
+            self.last_placement_source = "given"
             return placement
         low, high = self.placement_low, self.placement_high
         if self.placement_mode == "uniform":
+            self.last_placement_source = "uniform"
             return self._placement_rng.uniform(low, high)
         assert self.demo_placement is not None
         if self.full_share > 0 and self._placement_rng.random() < self.full_share:
+            self.last_placement_source = "uniform"
             return self._placement_rng.uniform(low, high)
+        self.last_placement_source = "demo"
         if self.sigma_unit == "range" and self.sigma > 0:
             return truncated_normal(self._placement_rng, self.demo_placement, self.sigma * (high - low), low, high)
         noise = self._placement_rng.normal(0.0, self.sigma, size=low.shape) if self.sigma > 0 else 0.0

@@ -160,13 +160,13 @@ class MetaWorldTaskEnv(TaskEnv):
         super().reset(seed=seed)
         self._seed_placement(seed)
         for _ in range(MAX_PLACEMENT_TRIES):
-            given = self._next_placement is not None  # a pool placement: the next try draws as usual
             self._mw._last_rand_vec = self.sample_placement()
             try:
                 obs, _ = self._mw.reset()
                 break
             except _RejectedPlacement:
-                if not given and self.placement_mode == "demo" and self.sigma == 0.0:  # drawing again gives the same one
+                # only the demo's own placement at sigma 0 comes again on the next try
+                if self.last_placement_source == "demo" and self.sigma == 0.0:
                     raise TaskError(
                         f"{self.spec_.task_id}: Meta-World rejects the placement "
                         f"{np.round(self._mw._last_rand_vec, 4).tolist()} (object and goal too close); "
