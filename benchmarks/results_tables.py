@@ -467,6 +467,40 @@ def full_distribution_runs() -> list[tuple[str, str, str]]:
             if (RESULTS / folder.format(s) / "evaluations.csv").is_file()]
 
 
+BRANCH_HEADER = ["seed", "from", "changed", "to", "full distribution: mean / min / last", "evaluations >= 0.8 full",
+                 "at the demo: mean / last", "files"]
+
+
+def branch_table(source: str, branches: list[str]) -> str:
+    """Branches of one checkpoint (``wayex train --resume RUN --branch NEW``), each with the
+    ``branch.json`` that names its step and changes, against the uninterrupted run over the same
+    steps (the first row). Only the evaluations after the branch's step count.
+
+    :param source: the uninterrupted run's folder under docs/results/.
+    :param branches: the branches' folders under docs/results/ (each from that run's seed and config).
+    """
+    lines = ["| " + " | ".join(BRANCH_HEADER) + " |", "|" + "---|" * len(BRANCH_HEADER)]
+    first = json.loads((RESULTS / branches[0] / "branch.json").read_text())["from_step"]
+    last = max(read_evaluations(RESULTS / b / "evaluations.csv")[-1]["timesteps"] for b in branches)
+    seed = re.search(r"_s(\d+)", source).group(1)
+    for folder in [source, *branches]:
+        meta = json.loads((RESULTS / folder / "branch.json").read_text()) if folder != source else None
+        start = meta["from_step"] if meta else first
+        rows = [r for r in read_evaluations(RESULTS / folder / "evaluations.csv") if start < r["timesteps"] <= last]
+        full, demo = [r["success_full"] for r in rows], [r["success_demo"] for r in rows]
+        if meta is None:
+            changed = "none: the run itself, not interrupted"
+        else:
+            changed = ", ".join(f"{name} {old} -> {new}" for name, (old, new) in meta["changed"].items()) or \
+                "none (a new episode at the branch, then its own draws)"
+        lines.append("| " + " | ".join([
+            seed, k(start), changed, k(rows[-1]["timesteps"]),
+            f"{sum(full) / len(full):.2f} / {min(full):.2f} / {full[-1]:.2f}", f"{sum(x >= 0.8 for x in full)} of {len(full)}",
+            f"{sum(demo) / len(demo):.2f} / {demo[-1]:.1f}", f"[{folder}]({LINK_PREFIX}{folder}/)",
+        ]) + " |")
+    return "\n".join(lines)
+
+
 def blocks() -> dict[str, str]:
     """Every table and computed note, by name, in page order."""
     return {

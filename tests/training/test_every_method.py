@@ -7,7 +7,8 @@ import pytest
 import yaml
 
 from wayex.evaluate import evaluate_run
-from wayex.methods import method_names
+from wayex.method_building import loaded_model_kwargs
+from wayex.methods import get_method, method_names, training_class
 from wayex.tasks import get_task, task_ids
 from wayex.training import load_run, resolve_config, train
 
@@ -59,6 +60,14 @@ def test_trains_saves_and_loads(task, case, tmp_path, demo_files):
     assert action.shape == (demo.actions.shape[1],) and np.all(np.abs(action) <= 1.0)
     report = evaluate_run(result.run_dir, episodes=1, seed=0)
     assert set(report["placements"]) == {"demo", "trained_sigma", "full_distribution"}
+    method = get_method(config.method)
+    if not method.goal_conditioned:  # (a HER model loads only with its env, as load_run does)
+        # what a resume passes to load() from the config is what the model was saved with
+        cls = training_class(method, config)
+        plain = cls.load(result.run_dir / "model.zip", device="cpu")
+        loaded = cls.load(result.run_dir / "model.zip", device="cpu", **loaded_model_kwargs(method, config, config.agent.algo))
+        for name in ("learning_rate", "tau", "batch_size", "target_entropy", "far_bootstrap"):
+            assert getattr(loaded, name, None) == getattr(plain, name, None), name
 
 
 def test_the_cli_trains_wayex_on_crossq_and_resumes_it(tmp_path):

@@ -5,7 +5,7 @@ thresholds, curricula and RNGs at its checkpoint are copied into a new folder, t
 :data:`~wayex.method_building.BRANCH_SETTINGS` may change, and the copy trains on with them. The
 source run is only read. ``branch.json`` in the new folder says where it came from and what changed.
 
-    wayex train --resume runs/door -s1 --branch runs/door-s1-tau005 --tau 0.005 --steps 130000
+    wayex train --resume runs/door-open__wayex-bound__s1 --branch runs/door-s1-tau005 --tau 0.005 --steps 130000
 """
 
 from __future__ import annotations
