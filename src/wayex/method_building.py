@@ -121,7 +121,7 @@ file: those a branch of a run may change (:func:`wayex.training.branch.branch_ru
 changes a network, the replay buffer or the waypoints."""
 
 
-def loaded_model_kwargs(method: MethodSpec, config: TrainConfig, algo: str) -> dict[str, Any]:
+def loaded_model_kwargs(method: MethodSpec, config: TrainConfig, algo: str, *, action_size: int) -> dict[str, Any]:
     """The arguments of :data:`BRANCH_SETTINGS` that ``cls.load`` sets on a model loaded from a
     checkpoint (SB3's ``load(**kwargs)``: set before ``_setup_model``, so that a new learning rate
     makes a new schedule). On a plain resume they equal what the model was saved with.
@@ -129,11 +129,12 @@ def loaded_model_kwargs(method: MethodSpec, config: TrainConfig, algo: str) -> d
     :param method: the run's method.
     :param config: the run's config.
     :param algo: the run's algorithm.
+    :param action_size: entries of the task's action (SB3's automatic target entropy is minus that).
     """
     kwargs = algorithm_kwargs(method, config, algo)
     chosen = {name: kwargs[name] for name in ("learning_rate", "tau", "batch_size", "target_entropy") if name in kwargs}
     if has_entropy_term(method, algo) and "target_entropy" not in chosen:
-        chosen["target_entropy"] = "auto"  # SB3's -dim(A), recomputed by _setup_model as at the start
+        chosen["target_entropy"] = -float(action_size)  # SB3's "auto", as the model was built with
     if "far_bootstrap" in kwargs:
         from wayex.algorithms.targets import TargetMode
 

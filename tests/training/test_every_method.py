@@ -65,7 +65,8 @@ def test_trains_saves_and_loads(task, case, tmp_path, demo_files):
         # what a resume passes to load() from the config is what the model was saved with
         cls = training_class(method, config)
         plain = cls.load(result.run_dir / "model.zip", device="cpu")
-        loaded = cls.load(result.run_dir / "model.zip", device="cpu", **loaded_model_kwargs(method, config, config.agent.algo))
+        overrides = loaded_model_kwargs(method, config, config.agent.algo, action_size=demo.actions.shape[1])
+        loaded = cls.load(result.run_dir / "model.zip", device="cpu", **overrides)
         for name in ("learning_rate", "tau", "batch_size", "target_entropy", "far_bootstrap"):
             assert getattr(loaded, name, None) == getattr(plain, name, None), name
 

@@ -202,7 +202,7 @@ def load_checkpoint_model(checkpoint: Checkpoint, method: Any, config: TrainConf
     # force_reset (SB3's default with an env): the env starts a new episode, see docs/design.md
     # the settings a branch may change come from the config; on a plain resume they are the file's own
     model = cls.load(checkpoint.path / ckpt.MODEL_FILE, env=vec_env, device=config.agent.device,
-                     **loaded_model_kwargs(method, config, config.agent.algo))
+                     **loaded_model_kwargs(method, config, config.agent.algo, action_size=int(np.prod(vec_env.action_space.shape))))
     # load() reseeds the model and asks the vec env to reseed its env at the next reset (SB3's
     # set_random_seed): that reset would replace the placement and np_random generators that
     # restore_rng puts back, so the first episode after a resume draws from the restored ones
