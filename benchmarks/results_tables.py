@@ -468,7 +468,7 @@ def full_distribution_runs() -> list[tuple[str, str, str]]:
 
 
 BRANCH_HEADER = ["seed", "from", "changed", "to", "full distribution: mean / min / last", "evaluations >= 0.8 full",
-                 "at the demo: mean / last", "files"]
+                 "at the demo: mean / last", "furthest box entered at the demo: mean", "files"]
 
 
 def branch_table(source: str, branches: list[str]) -> str:
@@ -496,15 +496,33 @@ def branch_table(source: str, branches: list[str]) -> str:
         lines.append("| " + " | ".join([
             seed, k(start), changed, k(rows[-1]["timesteps"]),
             f"{sum(full) / len(full):.2f} / {min(full):.2f} / {full[-1]:.2f}", f"{sum(x >= 0.8 for x in full)} of {len(full)}",
-            f"{sum(demo) / len(demo):.2f} / {demo[-1]:.1f}", f"[{folder}]({LINK_PREFIX}{folder}/)",
+            f"{sum(demo) / len(demo):.2f} / {demo[-1]:.1f}",
+            f"{sum(r['eval_best_waypoint'] for r in rows) / len(rows):.0f}", f"[{folder}]({LINK_PREFIX}{folder}/)",
         ]) + " |")
     return "\n".join(lines)
+
+
+BRANCH_VARIANTS = ("control", "tau005", "lr1e-4", "nofar")
+
+
+def door_open_branches() -> str:
+    """The branches of door-open's collapsing seeds (``--demo-starts 0.5 --forward-share 0.8``):
+    seed 1 from its 90k checkpoint, seed 2 from its 70k one, each against the uninterrupted run."""
+    tables = []
+    for seed, step in ((1, "90k"), (2, "70k")):
+        found = [f"door_open_ds05fc08_s{seed}_from{step}_{v}" for v in BRANCH_VARIANTS]
+        found = [f for f in found if (RESULTS / f / "branch.json").is_file()]
+        if found:
+            tables.append(branch_table(f"door_open_ds05fc08_s{seed}", found))
+    header, rule = tables[0].splitlines()[:2]
+    return "\n".join([header, rule, *(line for t in tables for line in t.splitlines()[2:])])
 
 
 def blocks() -> dict[str, str]:
     """Every table and computed note, by name, in page order."""
     return {
         "full-distribution": full_distribution_table(full_distribution_runs()),
+        "door-open-branches": door_open_branches(),
         "door-open": table(door_open()),
         "door-open-controls": control_table(door_open_controls()),
         "peg-insert-side": table(peg_insert_side()),

@@ -32,6 +32,7 @@ import json
 import os
 import pickle
 import shutil
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -134,13 +135,24 @@ def write_checkpoint(
     :param json_files: more files of JSON data (name -> data), such as a curriculum's state file.
     :return: the checkpoint folder.
     """
+    return _assemble(run_dir, lambda partial, final: _write_partial(
+        partial, final, model=model, rewarder=rewarder, state=state, schedule=schedule, json_files=json_files))
+
+
+def _assemble(run_dir: Path, fill: Callable[[Path, Path], None]) -> Path:
+    """Fill a partial checkpoint folder with ``fill(partial, final)`` (its manifest last) and rename it into place.
+
+    :param run_dir: the run folder.
+    :param fill: writes every file into ``partial``; ``final`` is the name a failed write reports.
+    :return: the checkpoint folder.
+    """
     partial, final = run_dir / f"{PARTIAL_PREFIX}-{os.getpid()}", run_dir / CHECKPOINT_DIR
     with writing(final):
         if partial.exists():
             shutil.rmtree(partial)
         partial.mkdir(parents=True)
     try:
-        _write_partial(partial, final, model=model, rewarder=rewarder, state=state, schedule=schedule, json_files=json_files)
+        fill(partial, final)
     except BaseException:
         # incomplete (a full disk, a second Ctrl-C): never loadable, and the previous checkpoint is untouched
         shutil.rmtree(partial, ignore_errors=True)
@@ -221,12 +233,7 @@ def copy_checkpoint(checkpoint: Checkpoint, run_dir: Path, *, config: dict[str, 
     :param config: the settings the copy is to be trained with (``TrainConfig.to_dict()``).
     :return: the new checkpoint folder.
     """
-    partial, final = run_dir / f"{PARTIAL_PREFIX}-{os.getpid()}", run_dir / CHECKPOINT_DIR
-    with writing(final):
-        if partial.exists():
-            shutil.rmtree(partial)
-        partial.mkdir(parents=True)
-    try:
+    def fill(partial: Path, final: Path) -> None:
         for name in checkpoint.files:
             if name not in (CONFIG_COPY_FILE, MANIFEST_FILE):
                 with writing(final / name):
@@ -234,11 +241,8 @@ def copy_checkpoint(checkpoint: Checkpoint, run_dir: Path, *, config: dict[str, 
         with writing(final / CONFIG_COPY_FILE):
             (partial / CONFIG_COPY_FILE).write_text(json.dumps(config))
         _write_manifest(partial, final, timesteps=checkpoint.timesteps)
-    except BaseException:
-        shutil.rmtree(partial, ignore_errors=True)
-        raise
-    with writing(final):
-        return _install(partial, run_dir)
+
+    return _assemble(run_dir, fill)
 
 
 def checkpoint_problem(folder: Path, *, checksums: bool = True) -> str | None:
