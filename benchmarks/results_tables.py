@@ -474,14 +474,15 @@ BRANCH_HEADER = ["seed", "from", "changed", "to", "full distribution: mean / min
 def branch_table(source: str, branches: list[str]) -> str:
     """Branches of one checkpoint (``wayex train --resume RUN --branch NEW``), each with the
     ``branch.json`` that names its step and changes, against the uninterrupted run over the same
-    steps (the first row). Only the evaluations after the branch's step count.
+    steps (the first row). Only the evaluations after the branch's step count, up to the last step
+    every branch reached.
 
     :param source: the uninterrupted run's folder under docs/results/.
     :param branches: the branches' folders under docs/results/ (each from that run's seed and config).
     """
     lines = ["| " + " | ".join(BRANCH_HEADER) + " |", "|" + "---|" * len(BRANCH_HEADER)]
     first = json.loads((RESULTS / branches[0] / "branch.json").read_text())["from_step"]
-    last = max(read_evaluations(RESULTS / b / "evaluations.csv")[-1]["timesteps"] for b in branches)
+    last = min(read_evaluations(RESULTS / b / "evaluations.csv")[-1]["timesteps"] for b in branches)  # the span all share
     seed = re.search(r"_s(\d+)", source).group(1)
     for folder in [source, *branches]:
         meta = json.loads((RESULTS / folder / "branch.json").read_text()) if folder != source else None
