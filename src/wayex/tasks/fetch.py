@@ -213,6 +213,7 @@ class FetchTaskEnv(StoredPlacementTaskEnv):
     def sample_placement(self) -> np.ndarray:
         if self.placement_mode == "demo" or self._next_placement is not None:
             return self.valid_placement(super().sample_placement())
+        self.last_placement_source = "uniform"
         rng = self._placement_rng
         while True:  # Fetch's rejection rule for the object's start
             object_xy = rng.uniform(self._low[:2], self._high[:2])
