@@ -474,8 +474,8 @@ BRANCH_HEADER = ["seed", "from", "changed", "to", "full distribution: mean / min
 def branch_table(source: str, branches: list[str]) -> str:
     """Branches of one checkpoint (``wayex train --resume RUN --branch NEW``), each with the
     ``branch.json`` that names its step and changes, against the uninterrupted run over the same
-    steps (the first row). Only the evaluations after the branch's step count, up to the last step
-    every branch reached.
+    steps (the first row, where it is committed). Only the evaluations after the branch's step
+    count, up to the last step every branch reached.
 
     :param source: the uninterrupted run's folder under docs/results/.
     :param branches: the branches' folders under docs/results/ (each from that run's seed and config).
@@ -484,7 +484,8 @@ def branch_table(source: str, branches: list[str]) -> str:
     first = json.loads((RESULTS / branches[0] / "branch.json").read_text())["from_step"]
     last = min(read_evaluations(RESULTS / b / "evaluations.csv")[-1]["timesteps"] for b in branches)  # the span all share
     seed = re.search(r"_s(\d+)", source).group(1)
-    for folder in [source, *branches]:
+    runs = [source, *branches] if (RESULTS / source / "evaluations.csv").is_file() else branches
+    for folder in runs:
         meta = json.loads((RESULTS / folder / "branch.json").read_text()) if folder != source else None
         start = meta["from_step"] if meta else first
         rows = [r for r in read_evaluations(RESULTS / folder / "evaluations.csv") if start < r["timesteps"] <= last]
@@ -506,11 +507,14 @@ def branch_table(source: str, branches: list[str]) -> str:
 BRANCH_VARIANTS = ("control", "tau005", "lr1e-4", "nofar")
 
 
-def door_open_branches() -> str:
-    """The branches of door-open's collapsing seeds (``--demo-starts 0.5 --forward-share 0.8``):
-    seed 1 from its 90k checkpoint, seed 2 from its 70k one, each against the uninterrupted run."""
+def door_open_branches(forks: tuple[tuple[int, str], ...] = ((1, "90k"), (2, "70k"))) -> str:
+    """The branches of door-open's collapsing seeds (``--demo-starts 0.5 --forward-share 0.8``,
+    ``benchmarks/door_open_branches.py``), each against the uninterrupted run.
+
+    :param forks: (seed, fork step) of each checkpoint: seed 1's at 90k and seed 2's at 70k are committed.
+    """
     tables = []
-    for seed, step in ((1, "90k"), (2, "70k")):
+    for seed, step in forks:
         found = [f"door_open_ds05fc08_s{seed}_from{step}_{v}" for v in BRANCH_VARIANTS]
         found = [f for f in found if (RESULTS / f / "branch.json").is_file()]
         if found:

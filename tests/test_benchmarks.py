@@ -26,3 +26,25 @@ def test_a_variant_without_demo_starts_is_without_them_on_a_task_that_has_its_ow
     without, with_starts = (cmd[cmd.index("train"):] for cmd in commands)
     assert without[-2:] == ["--demo-starts", "0"]  # assembly's own is 0.5
     assert with_starts.count("--demo-starts") == 1 and with_starts[with_starts.index("--demo-starts") + 1] == "0.5"
+
+
+def test_the_branch_study_trains_each_seed_to_its_fork_then_branches_it(tmp_path, capsys):
+    branches = _load("door_open_branches")
+    assert branches.main(["--fork", "1:90000", "--variants", "control", "nofar", "--runs", str(tmp_path), "--dry-run"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 3 and not any(tmp_path.iterdir())  # a dry run writes nothing
+    base, control, nofar = (line.split() for line in lines)
+    assert base[:3] == ["wayex", "train", "door-open"] and base[base.index("--steps") + 1] == "90000"
+    assert "--keep-checkpoint" in base and base[base.index("--out") + 1] == str(tmp_path / "s1_to90k")
+    for branch in (control, nofar):
+        assert branch[branch.index("--resume") + 1] == str(tmp_path / "s1_to90k")
+        assert branch[branch.index("--steps") + 1] == "130000"
+    assert control[control.index("--branch") + 1] == str(tmp_path / "s1_from90k_control") and "--no-far-bootstrap" in nofar
+
+
+def test_the_branch_table_compares_every_branch_over_the_steps_all_reached():
+    tables = _load("results_tables")
+    rows = tables.door_open_branches(((1, "90k"),)).splitlines()[2:]
+    assert rows[0].split(" | ")[2] == "none: the run itself, not interrupted"
+    assert {row.split(" | ")[1] for row in rows} == {"90k"} and {row.split(" | ")[3] for row in rows} == {"130k"}
+    assert any("far_bootstrap True -> False" in row for row in rows)
