@@ -456,13 +456,14 @@ FULL_SHARE_HALF = ("`wayex train door-open --expansion-full-share 0.5 --expansio
                    "--expansion-window 10 --expansion-min-success 0.6 --torch-threads 1`")
 FORWARD = "`wayex train door-open --forward-share 0.8 --torch-threads 1`"
 FORWARD_DEMO_STARTS = "`wayex train door-open --demo-starts 0.5 --forward-share 0.8 --torch-threads 1`"
+FORWARD_DEMO_STARTS_NO_FAR = "`wayex train door-open --demo-starts 0.5 --forward-share 0.8 --no-far-bootstrap --torch-threads 1`"
 
 
 def full_distribution_runs() -> list[tuple[str, str, str]]:
     """(configuration, seed, evaluations.csv) of every committed run that records ``success_full``."""
     variants = [(RANGE_RULE, "door_open_range_s{}"), (FULL_SHARE_HALF, "door_open_full05range_s{}"),
                 (FULL_SHARE_ONE, "door_open_full1_s{}"), (FORWARD, "door_open_fc08_s{}"),
-                (FORWARD_DEMO_STARTS, "door_open_ds05fc08_s{}")]
+                (FORWARD_DEMO_STARTS, "door_open_ds05fc08_s{}"), (FORWARD_DEMO_STARTS_NO_FAR, "door_open_ds05fc08_nofar_s{}")]
     return [(config, str(s), f"{folder.format(s)}/evaluations.csv") for config, folder in variants for s in (0, 1, 2)
             if (RESULTS / folder.format(s) / "evaluations.csv").is_file()]
 

@@ -3,7 +3,7 @@ task: door-open
 method: wayex
 preset: wayex
 seed: 1
-steps: 130000
+steps: 160000
 demo:
   path: null
   count: 1
