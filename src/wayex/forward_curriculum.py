@@ -13,6 +13,7 @@ the demo first, as RFCL's reverse stage has it do.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -186,9 +187,9 @@ class PlacementPool:
         self.episodes = int(state["episodes"])
 
 
-def from_forward_pool(info: dict[str, Any]) -> bool:
-    """Whether a step's ``info`` is of an episode placed from the forward curriculum's pool (its
-    ``info["forward_placement"]`` is the placement's index, -1 otherwise)."""
+def from_forward_pool(info: Mapping[str, Any]) -> bool:
+    """Whether a step's ``info`` (or a reset's ``options``) is of an episode placed from the forward
+    curriculum's pool (its ``POOL_KEY`` entry is the placement's index, -1 or absent otherwise)."""
     return info.get(POOL_KEY, -1) >= 0
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from wayex.curriculum import DemoStartSchedule
 from wayex.demo import Demonstration
-from wayex.forward_curriculum import POOL_KEY
+from wayex.forward_curriculum import from_forward_pool
 
 
 class DemoStartWrapper(gym.Wrapper):
@@ -57,7 +57,7 @@ class DemoStartWrapper(gym.Wrapper):
         # alike in both kinds of episode, so the run stays reproducible
         obs, info = self.env.reset(**kwargs)
         self.current_start = -1
-        pooled = (kwargs.get("options") or {}).get(POOL_KEY, -1) >= 0  # the forward curriculum's episode
+        pooled = from_forward_pool(kwargs.get("options") or {})  # the forward curriculum's episode
         if not pooled and self.rng.random() < self.schedule.config.probability:
             self.current_start = self.schedule.draw(self.rng)
             assert self.demo.simulator_states is not None and self.demo.placement is not None
