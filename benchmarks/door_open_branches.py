@@ -5,7 +5,7 @@ one demo recorded at the run's seed) trains to its fork step with ``--keep-check
 variant is then a branch of that checkpoint (``wayex train --resume RUN --branch NEW ...``) that
 trains ``--span`` more steps. The variant ``control`` changes nothing: a resume starts a new
 episode, so it is a second draw of the run's future from the same state. Runs go two at a time
-(one torch thread each); each finished branch's files are copied to
+(one torch thread each); once all have ended, each finished branch's files are copied to
 ``docs/results/door_open_ds05fc08_s<seed>_from<step>_<variant>/`` and the table of
 ``benchmarks/results_tables.py`` (block ``door-open-branches``) is printed.
 
@@ -98,8 +98,6 @@ def main(argv: list[str] | None = None) -> int:
             running.remove((process, folder, name))
             if process.returncode != 0:
                 print(f"{folder}: exited with {process.returncode} (see {folder}.log)", file=sys.stderr)
-            elif name is not None:
-                _keep(folder, name)
         startable = [job for job in pending if job[0] is None or _finished(job[0])]
         while startable and len(running) < args.workers:
             needs, folder, command, name = startable.pop(0)
@@ -111,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
             print("a run these branches need did not finish: stopping", file=sys.stderr)
             return 1
         time.sleep(10)
-    for _, folder, _, name in jobs:
+    for _, folder, _, name in jobs:  # this call's branches and those an earlier call finished
         if name is not None and _finished(folder):
             _keep(folder, name)
     sys.path.insert(0, str(ROOT / "benchmarks"))

@@ -53,7 +53,7 @@ def branch_run(
     :raises RunFolderError: if the source has no checkpoint or is training, or ``target`` holds anything.
     :raises RunFileError: if the source's checkpoint is damaged or its config.yaml changed since.
     """
-    from wayex.training.run import _attempt, _disk_trouble, _refuse_changed_settings, _refuse_without_demo
+    from wayex.training.run import _attempt, _disk_trouble, _refuse_changed_settings, _refuse_without_demo, _settings
 
     source, target = Path(source), Path(target)
     refused = sorted(set(changes) - set(BRANCH_SETTINGS))
@@ -75,13 +75,9 @@ def branch_run(
             )
         _refuse_without_demo(held.path)
         _refuse_changed_settings(held.path, config, checkpoint)
-        branched = with_settings(config, out=str(target), **dict(changes))
-        if progress is not None:
-            branched = with_settings(branched, progress=progress)
-        if keep_checkpoint is not None:
-            branched = with_settings(branched, keep_checkpoint=keep_checkpoint)
-        if steps is not None:
-            branched = with_settings(branched, steps=steps)
+        # the options a resume may change, as a resume changes them
+        branched, _ = _settings(with_settings(config, out=str(target), **dict(changes)), progress=progress, steps=steps,
+                                keep_checkpoint=keep_checkpoint)
         if branched.steps <= checkpoint.timesteps:
             raise ConfigError(
                 f"{str(source)!r}'s checkpoint is of step {checkpoint.timesteps} and the branch's budget is "
