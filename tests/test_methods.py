@@ -64,6 +64,14 @@ def test_defaults_that_depend_on_the_method_or_reading_are_resolved_into_the_con
     assert resolve_config(target="reward").to_dict()["target"]["far_bootstrap"] is False  # config.yaml holds the value used
 
 
+def test_floor_on_advance_needs_a_floor_and_a_known_value():
+    assert resolve_config().target.floor_on == "every" and resolve_config(floor_on="advance").target.floor_on == "advance"
+    with pytest.raises(ConfigError, match="target reward does not have"):
+        resolve_config(target="reward", floor_on="advance")
+    with pytest.raises(ConfigError, match="every or advance"):
+        resolve_config(floor_on="sometimes")
+
+
 def test_entropy_options_are_refused_where_there_is_no_entropy_term():
     with pytest.raises(ConfigError, match="apply to SAC, TQC and CrossQ"):
         resolve_config(algo="td3", target_entropy=0.0)

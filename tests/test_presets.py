@@ -10,7 +10,7 @@ import yaml
 from wayex.errors import ConfigError
 from wayex.presets import PRESETS, get_preset
 from wayex.training import TrainConfig, resolve_config, resolve_settings
-from wayex.training.config_migration import is_version_1
+from wayex.training.config_migration import is_version_1, migrate
 from wayex.training.settings import flatten
 
 REPO = Path(__file__).resolve().parents[1]
@@ -23,7 +23,7 @@ PAPER = {
     "near_window": None, "near_value_radius": None, "inside_value_slope": 0.0, "inside_progress": 0.0,
     "observe_waypoints": False, "expansion": True, "expansion_window": 25, "expansion_min_success": 0.05,
     "expansion_sigma_step": 0.001, "expansion_sigma_unit": "absolute", "demo_starts": 0.0, "noise_color": 0.0,
-    "batch_size": 2048, "target_entropy": None, "far_bootstrap": True,
+    "batch_size": 2048, "target_entropy": None, "far_bootstrap": True, "floor_on": "every",
 }
 
 
@@ -105,9 +105,18 @@ def test_every_committed_config_resolves_to_the_settings_its_run_trained_with(pa
     if is_version_1(data):  # every setting it holds, as it holds it
         resolved = flatten(config)
         assert {k: resolved[k] for k in data if k != "task_defaults"} == {k: v for k, v in data.items() if k != "task_defaults"}
-    else:
-        assert config.to_dict() == data
+    else:  # as it holds it, with any setting newer than the file at what the run did without it
+        assert config.to_dict() == migrate(data)
     assert TrainConfig.from_dict(config.to_dict()) == config  # and today's layout reads back as the same run
+
+
+def test_a_version_2_file_from_before_floor_on_reads_as_the_floor_on_every_transition():
+    data = resolve_config(floor_on="advance").to_dict()
+    del data["target"]["floor_on"]
+    before = yaml.safe_load(yaml.safe_dump(data))
+    assert TrainConfig.from_dict(data).target.floor_on == "every"
+    assert data == before  # the file's contents are read, not changed
+    assert migrate(data)["target"]["floor_on"] == "every"
 
 
 def test_there_are_committed_configs_to_walk():

@@ -81,6 +81,7 @@ def algorithm_kwargs(method: MethodSpec, config: TrainConfig, algo: str) -> dict
             target_mode=config.target.kind,
             waypoint_warmup_steps=config.target.warmup_steps,
             far_bootstrap=config.target.far_bootstrap,
+            floor_on=config.target.floor_on,
         )
     if method.monte_carlo_target:
         from wayex.algorithms.mcac import MCReturnReplayBuffer

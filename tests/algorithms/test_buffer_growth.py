@@ -13,7 +13,7 @@ ACT = gym.spaces.Box(-1, 1, shape=(1,), dtype=np.float32)
 
 
 def _info(value: float) -> dict:
-    return {"waypoint_value": value, "waypoint_value_prev": value - 1.0, "waypoint_proximal": True}
+    return {"waypoint_value": value, "waypoint_value_prev": value - 1.0, "waypoint_proximal": True, "waypoint_advanced": False}
 
 
 def _fill(buffer: WaypointReplayBuffer, count: int, start: int = 0) -> None:

@@ -3,7 +3,7 @@ from __future__ import annotations
 import pytest
 import torch as th
 
-from wayex.algorithms.targets import TargetMode, waypoint_floor, wayex_target
+from wayex.algorithms.targets import FloorOn, TargetMode, waypoint_floor, wayex_target
 
 
 def batch():
@@ -98,3 +98,38 @@ def test_reward_reading_values_lingering_below_advancing():
         waypoint_values=lingering, waypoint_values_prev=lingering,
     )
     th.testing.assert_close(floor_stay, th.tensor([[-1.0 + gamma * -30.0]]))
+
+
+@pytest.mark.parametrize("far_bootstrap", [True, False])
+def test_floor_on_advance_bounds_only_the_transitions_into_a_new_furthest_box(far_bootstrap):
+    data = batch()
+    data["waypoint_advanced"] = th.tensor([[0.0], [1.0], [0.0], [0.0]])
+    every = wayex_target(TargetMode.BOUND, warming_up=False, far_bootstrap=far_bootstrap, **data)
+    advance = wayex_target(TargetMode.BOUND, warming_up=False, far_bootstrap=far_bootstrap, floor_on="advance", **data)
+    # row 0 stays in a box it had reached: the Bellman target -1 + .9 * -50, not its floor -10;
+    # row 1 advances (its floor is below the bootstrap anyway); row 2 a success; row 3 off every box
+    th.testing.assert_close(advance[:3], th.tensor([[-46.0], [-2.8], [0.0]]))
+    th.testing.assert_close(advance[1:], every[1:])
+    th.testing.assert_close(every[0], th.tensor([-10.0]))
+    data["waypoint_advanced"] = th.ones(4, 1)
+    th.testing.assert_close(wayex_target(TargetMode.BOUND, warming_up=False, far_bootstrap=far_bootstrap,
+                                         floor_on=FloorOn.ADVANCE, **data), every)
+
+
+def test_floor_on_advance_keeps_the_warm_up_on_the_floor_and_gates_the_paper_reading():
+    data = batch()
+    data["waypoint_advanced"] = th.zeros(4, 1)
+    th.testing.assert_close(wayex_target(TargetMode.BOUND, warming_up=True, floor_on="advance", **data),
+                            wayex_target(TargetMode.BOUND, warming_up=True, **data))
+    # the paper's reading without its floor: gamma (1 - d) V'(s')
+    th.testing.assert_close(wayex_target(TargetMode.PAPER, warming_up=False, floor_on="advance", **data),
+                            th.tensor([[-45.0], [-1.8], [0.0], [-9.0]]))
+
+
+def test_floor_on_advance_says_what_it_needs():
+    with pytest.raises(ValueError, match="waypoint_advanced"):
+        wayex_target(TargetMode.BOUND, warming_up=False, floor_on="advance", **batch())
+    with pytest.raises(ValueError, match="bound or paper"):
+        wayex_target(TargetMode.REWARD, warming_up=False, floor_on="advance", waypoint_advanced=th.ones(4, 1), **batch())
+    with pytest.raises(ValueError):
+        wayex_target(TargetMode.BOUND, warming_up=False, floor_on="sometimes", **batch())

@@ -42,7 +42,7 @@ class UnreachableFloor(gym.Wrapper):
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
-        info.update(waypoint_value=-1e6, waypoint_value_prev=-1e6, waypoint_proximal=True)
+        info.update(waypoint_value=-1e6, waypoint_value_prev=-1e6, waypoint_proximal=True, waypoint_advanced=True)
         return obs, reward, terminated, truncated, info
 
 

@@ -87,6 +87,7 @@ BATCH = dict(
     waypoint_values=th.tensor([[-1.0], [-4.0], [0.0], [-9.0]]),
     waypoint_values_prev=th.tensor([[-1.9], [-4.5], [-1.0], [-9.0]]),
     waypoint_proximal=th.tensor([[1.0], [1.0], [1.0], [0.0]]),
+    waypoint_advanced=th.tensor([[0.0], [1.0], [1.0], [0.0]]),
 )
 
 
@@ -176,6 +177,30 @@ def test_critic_target_is_wayex_target_of_the_algorithms_own_next_values(cls, mo
         assert 0.0 < floor_active < 1.0  # the batch exercises both sides of the max
 
 
+@pytest.mark.parametrize("mode", ["bound", "paper"])
+@pytest.mark.parametrize("cls", ALGORITHMS, ids=lambda c: c.__name__)
+def test_floor_on_advance_reaches_every_algorithms_target_and_survives_save_and_load(cls, mode, point_env, point_demo_states, monkeypatch, tmp_path):
+    env = make_env(point_env, point_demo_states)
+    model, batch, targets = fixed_model(cls, env, monkeypatch, target_mode=mode, waypoint_warmup_steps=0, floor_on="advance")
+    th.manual_seed(123)
+    next_values = expected_next_values(model, batch)
+    columns = {k: v for k, v in BATCH.items() if k not in ("observations", "actions", "next_observations", "discounts")}
+    expected = wayex_target(mode, discounts=GAMMA, next_values=next_values, warming_up=False, floor_on="advance", **columns)
+    th.manual_seed(123)
+    model.train(gradient_steps=1, batch_size=4)
+    th.testing.assert_close(targets[0], expected)
+    every = wayex_target(mode, discounts=GAMMA, next_values=next_values, warming_up=False, **columns)
+    assert not th.allclose(expected[0], every[0])  # row 0 stays in a box it had been in: no floor
+    # row 0's bootstrap lies below its floor, but no floor bounds it: not counted as held up
+    floor = floor_of(mode)
+    held_up = (expected <= floor) & ((BATCH["waypoint_advanced"] > 0) | (expected == floor))
+    assert model.logger.name_to_value["wayex/floor_active_fraction"] == pytest.approx(held_up.float().mean().item())
+    model.save(tmp_path / "model.zip")
+    assert cls.load(tmp_path / "model.zip", device="cpu").floor_on == "advance"
+    with pytest.raises(ValueError, match="floor_on"):
+        make_model(cls, env, target_mode="reward", floor_on="advance")
+
+
 @pytest.mark.parametrize("cls", ALGORITHMS, ids=lambda c: c.__name__)
 def test_warm_up_learns_the_floor_alone_for_exactly_the_warm_up_updates(cls, point_env, point_demo_states, monkeypatch):
     env = make_env(point_env, point_demo_states)
@@ -223,7 +248,7 @@ class UnreachableFloor(gym.Wrapper):
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
-        info.update(waypoint_value=-1e6, waypoint_value_prev=-1e6, waypoint_proximal=True)
+        info.update(waypoint_value=-1e6, waypoint_value_prev=-1e6, waypoint_proximal=True, waypoint_advanced=True)
         return obs, reward, terminated, truncated, info
 
 

@@ -73,6 +73,7 @@ BATCH = dict(
     waypoint_values=th.tensor([[-1.0], [-4.0], [0.0], [-9.0]]),
     waypoint_values_prev=th.tensor([[-1.9], [-4.5], [-1.0], [-9.0]]),
     waypoint_proximal=th.tensor([[1.0], [1.0], [1.0], [0.0]]),
+    waypoint_advanced=th.tensor([[1.0], [0.0], [1.0], [0.0]]),
 )
 WAYPOINT_COLUMNS = ("rewards", "dones", "waypoint_values", "waypoint_values_prev")
 

@@ -61,3 +61,23 @@ def test_needs_features_in_info(point_env, point_demo_states):
     _, rewarder = make_wrapped(point_env, point_demo_states)
     with pytest.raises(KeyError, match="features"):
         WaypointRewardWrapper(NoFeatures(point_env), rewarder).reset(seed=0)
+
+
+def test_advanced_marks_only_a_box_beyond_every_box_of_the_episode(point_env, point_demo_states):
+    env, _ = make_wrapped(point_env, point_demo_states)
+    _, info = env.reset(seed=0)
+    assert info["waypoint_index"] == 0
+    along, back = np.array([-1.0, 0.0], dtype=np.float32), np.array([1.0, 0.0], dtype=np.float32)
+    _, _, _, _, info = env.step(along)
+    assert info["waypoint_index"] == 1 and info["waypoint_advanced"]
+    _, _, _, _, info = env.step(back)  # back in box 0, which the episode began in
+    assert info["waypoint_index"] == 0 and info["waypoint_proximal"] and not info["waypoint_advanced"]
+    _, _, _, _, info = env.step(along)  # box 1 again: reached before
+    assert info["waypoint_index"] == 1 and not info["waypoint_advanced"]
+    _, _, _, _, info = env.step(along)
+    assert info["waypoint_index"] == 2 and info["waypoint_advanced"]
+    _, _, _, _, info = env.step(np.array([0.0, 1.0], dtype=np.float32))  # off every box
+    assert not info["waypoint_proximal"] and not info["waypoint_advanced"]
+    env.reset(seed=0)  # a new episode: its furthest box is its own
+    _, _, _, _, info = env.step(along)
+    assert info["waypoint_index"] == 1 and info["waypoint_advanced"]

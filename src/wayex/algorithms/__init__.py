@@ -6,7 +6,7 @@ from wayex.algorithms.buffer_growth import grow_replay_buffer
 from wayex.algorithms.buffers import WaypointReplayBuffer, WaypointReplayBufferSamples
 from wayex.algorithms.demo_transitions import add_demonstrations
 from wayex.algorithms.mcac import MCACSAC, MCReturnReplayBuffer, MCReturnReplayBufferSamples, mcac_target
-from wayex.algorithms.targets import TargetMode, waypoint_floor, wayex_target
+from wayex.algorithms.targets import FloorOn, TargetMode, waypoint_floor, wayex_target
 from wayex.algorithms.train_log import DeviceLog, HostLog, TrainLog
 from wayex.algorithms.wayex_base import WayExMixin
 from wayex.algorithms.wayex_crossq import CrossQUpdate, WayExCrossQ

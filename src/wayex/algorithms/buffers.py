@@ -25,11 +25,13 @@ class WaypointReplayBufferSamples(NamedTuple):
     """Eq. 3 of the state the transition left, s_n; shape (B, 1)."""
     waypoint_proximal: th.Tensor
     """1 where s_{n+1} was within its nearest waypoint's thresholds, else 0; shape (B, 1)."""
+    waypoint_advanced: th.Tensor
+    """1 where s_{n+1} was in the box of a waypoint beyond every box its episode had been in before, else 0; shape (B, 1)."""
 
 
 class WaypointReplayBuffer(ReplayBuffer):
-    """SB3 replay buffer that also keeps ``info["waypoint_value"]``, ``info["waypoint_value_prev"]``
-    and ``info["waypoint_proximal"]``.
+    """SB3 replay buffer that also keeps ``info["waypoint_value"]``, ``info["waypoint_value_prev"]``,
+    ``info["waypoint_proximal"]`` and ``info["waypoint_advanced"]``.
 
     Values are read once, when the transition is added, so later growth of the thresholds does not
     rewrite history (as in Alg. 1, where r is computed during the roll-out).
@@ -41,6 +43,14 @@ class WaypointReplayBuffer(ReplayBuffer):
         self.waypoint_values = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
         self.waypoint_values_prev = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
         self.waypoint_proximal = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
+        self.waypoint_advanced = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # a buffer pickled before waypoint_advanced existed: its runs bounded every transition
+        # (floor_on="every"), which never reads the column
+        self.__dict__.update(state)
+        if "waypoint_advanced" not in state:
+            self.waypoint_advanced = np.zeros_like(self.waypoint_proximal)
 
     def add(
         self,
@@ -55,6 +65,7 @@ class WaypointReplayBuffer(ReplayBuffer):
             values = [info["waypoint_value"] for info in infos]
             prev = [info["waypoint_value_prev"] for info in infos]
             proximal = [info["waypoint_proximal"] for info in infos]
+            advanced = [info["waypoint_advanced"] for info in infos]
         except KeyError:
             raise KeyError(
                 "WaypointReplayBuffer needs info['waypoint_value'] from every step: wrap the env in WaypointRewardWrapper"
@@ -62,6 +73,7 @@ class WaypointReplayBuffer(ReplayBuffer):
         self.waypoint_values[self.pos] = np.asarray(values, dtype=np.float32)
         self.waypoint_values_prev[self.pos] = np.asarray(prev, dtype=np.float32)
         self.waypoint_proximal[self.pos] = np.asarray(proximal, dtype=np.float32)
+        self.waypoint_advanced[self.pos] = np.asarray(advanced, dtype=np.float32)
         super().add(obs, next_obs, action, reward, done, infos)
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> WaypointReplayBufferSamples:
@@ -73,6 +85,7 @@ class WaypointReplayBuffer(ReplayBuffer):
             waypoint_values=self.to_torch(self.waypoint_values[batch_inds, env_indices].reshape(-1, 1), copy=False),
             waypoint_values_prev=self.to_torch(self.waypoint_values_prev[batch_inds, env_indices].reshape(-1, 1), copy=False),
             waypoint_proximal=self.to_torch(self.waypoint_proximal[batch_inds, env_indices].reshape(-1, 1), copy=False),
+            waypoint_advanced=self.to_torch(self.waypoint_advanced[batch_inds, env_indices].reshape(-1, 1), copy=False),
         )
 
 

@@ -40,6 +40,25 @@ class TargetMode(str, Enum):
     REWARD = "reward"
 
 
+class FloorOn(str, Enum):
+    """Which transitions the waypoint floor bounds (``bound`` and ``paper``; not in the paper).
+
+    ``every`` (the paper): every transition's target is at least its floor.
+
+    ``advance``: only a transition into the box of a waypoint beyond every box its episode had
+    been in before (``info["waypoint_advanced"]``); every other transition learns the plain
+    Bellman target. Why: under ``every`` a state that stays in box t is valued at what following
+    the demo from t returns, however long the policy stays there, so that a policy parked at a box
+    halfway along the demo is valued as highly as one that finishes off the boxes; on door-open the
+    policies that had solved the full distribution collapsed to parking (docs/results.md, "The
+    collapse after the peak"). Under ``advance`` the floor pays for reaching a new box once, and
+    what follows is valued by what the policy then does.
+    """
+
+    EVERY = "every"
+    ADVANCE = "advance"
+
+
 def waypoint_floor(
     mode: TargetMode | str,
     *,
@@ -80,6 +99,8 @@ def wayex_target(
     warming_up: bool,
     waypoint_proximal: th.Tensor | None = None,
     far_bootstrap: bool = True,
+    floor_on: FloorOn | str = FloorOn.EVERY,
+    waypoint_advanced: th.Tensor | None = None,
 ) -> th.Tensor:
     """The critic target of WayEx for a batch.
 
@@ -100,7 +121,14 @@ def wayex_target(
     :param far_bootstrap: True (the paper): every transition may bootstrap from the critic. False:
         a transition into a state near no waypoint learns the floor alone (the far value), so that
         the critic cannot extrapolate demo values into regions no waypoint vouches for.
+    :param floor_on: which transitions the floor bounds once the warm-up is over (:class:`FloorOn`);
+        ``advance`` needs a floor (``bound`` or ``paper``) and ``waypoint_advanced``.
+    :param waypoint_advanced: 1 where s_{n+1} was in a box beyond every box its episode had been in
+        before, shape (B, 1); needed for ``floor_on="advance"``.
     """
+    floor_on = FloorOn(floor_on)
+    if floor_on is FloorOn.ADVANCE and TargetMode(mode) is TargetMode.REWARD:
+        raise ValueError('floor_on="advance" needs a floor to gate: the targets bound or paper, not reward')
     floor = waypoint_floor(
         mode,
         rewards=rewards,
@@ -122,9 +150,14 @@ def wayex_target(
             far_bootstrap=far_bootstrap,
         )
     if mode is TargetMode.BOUND:
-        target = th.maximum(floor, rewards + (1.0 - dones) * discounts * next_values)
+        bootstrap = rewards + (1.0 - dones) * discounts * next_values
     else:
-        target = th.maximum(floor, (1.0 - dones) * discounts * next_values)
+        bootstrap = (1.0 - dones) * discounts * next_values
+    target = th.maximum(floor, bootstrap)
+    if floor_on is FloorOn.ADVANCE:
+        if waypoint_advanced is None:
+            raise ValueError('floor_on="advance" needs waypoint_advanced')
+        target = th.where(waypoint_advanced > 0, target, bootstrap)
     if far_bootstrap:
         return target
     if waypoint_proximal is None:

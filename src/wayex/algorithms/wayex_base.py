@@ -18,7 +18,7 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.vec_env import VecNormalize
 
 from wayex.algorithms.buffers import WaypointReplayBuffer, WaypointReplayBufferSamples
-from wayex.algorithms.targets import TargetMode, waypoint_floor, wayex_target
+from wayex.algorithms.targets import FloorOn, TargetMode, waypoint_floor, wayex_target
 from wayex.algorithms.train_log import TrainLog
 
 
@@ -40,6 +40,8 @@ class WayExMixin:
     :param far_bootstrap: whether transitions into states near no waypoint bootstrap from the
         critic (the paper) or learn the far value alone (see :func:`wayex_target`); None: on for
         ``bound`` and ``paper``, off for ``reward``, where the far max makes the critic drift.
+    :param floor_on: which transitions the waypoint floor bounds: ``every`` (the paper) or
+        ``advance`` (those into a box beyond the episode's furthest; see :class:`FloorOn`).
     :param kwargs: every other argument of the SB3 algorithm.
     """
 
@@ -56,6 +58,7 @@ class WayExMixin:
         target_mode: TargetMode | str = TargetMode.BOUND,
         waypoint_warmup_steps: int = 1000,
         far_bootstrap: bool | None = None,
+        floor_on: FloorOn | str = FloorOn.EVERY,
         **kwargs: Any,
     ) -> None:
         name = type(self).__name__
@@ -74,6 +77,9 @@ class WayExMixin:
         self.target_mode = TargetMode(target_mode)
         self.waypoint_warmup_steps = waypoint_warmup_steps
         self.far_bootstrap = self.target_mode is not TargetMode.REWARD if far_bootstrap is None else far_bootstrap
+        self.floor_on = FloorOn(floor_on)
+        if self.floor_on is FloorOn.ADVANCE and self.target_mode is TargetMode.REWARD:
+            raise ValueError(f'{name}: floor_on="advance" gates the waypoint floor, which target_mode="reward" does not have')
         super().__init__(policy, env, **kwargs)  # type: ignore[call-arg]
 
     def _sample_waypoint_batch(self, batch_size: int) -> WaypointReplayBufferSamples:
@@ -133,6 +139,8 @@ class WayExMixin:
             warming_up=update < self.waypoint_warmup_steps,
             waypoint_proximal=replay_data.waypoint_proximal,
             far_bootstrap=self.far_bootstrap,
+            floor_on=self.floor_on,
+            waypoint_advanced=replay_data.waypoint_advanced,
             **batch,
         )
         # The floor is one value per transition, (B, 1); against (B, N) quantiles it bounds every
@@ -140,6 +148,10 @@ class WayExMixin:
         target = th.broadcast_to(target, th.broadcast_shapes(target.shape, next_values.shape))
         if self.target_mode is not TargetMode.REWARD:  # the reward reading has no floor to hold targets up
             floor = waypoint_floor(self.target_mode, **batch)
-            log.append("wayex/floor_active_fraction", (target <= floor).float().mean())
+            held_up = target <= floor
+            if self.floor_on is FloorOn.ADVANCE and update >= self.waypoint_warmup_steps:
+                # a transition the floor does not bound has the bootstrap as its target, even below the floor
+                held_up = held_up & ((replay_data.waypoint_advanced > 0) | (target == floor))
+            log.append("wayex/floor_active_fraction", held_up.float().mean())
         log.append("wayex/batch_waypoint_value", replay_data.waypoint_values.mean())
         return target

@@ -6,7 +6,7 @@ from typing import Any, TypeVar
 
 from stable_baselines3.common.type_aliases import MaybeCallback
 
-from wayex.algorithms.targets import TargetMode
+from wayex.algorithms.targets import FloorOn, TargetMode
 from wayex.algorithms.wayex_td3 import WayExTD3
 
 SelfWayExDDPG = TypeVar("SelfWayExDDPG", bound="WayExDDPG")
@@ -29,6 +29,8 @@ class WayExDDPG(WayExTD3):
     :param far_bootstrap: whether transitions into states near no waypoint bootstrap from the
         critic (the paper) or learn the far value alone (see :func:`wayex_target`); None: on for
         ``bound`` and ``paper``, off for ``reward``, where the far max makes the critic drift.
+    :param floor_on: ``every`` (the paper) or ``advance``: which transitions the waypoint floor bounds
+        (see :class:`~wayex.algorithms.targets.FloorOn`).
     :param _init_setup_model: whether to build the networks now (SB3's ``load`` builds them later).
     :param kwargs: every other DDPG argument; ``policy_delay``, ``target_policy_noise`` and
         ``target_noise_clip`` are fixed by DDPG (use :class:`WayExTD3` to set them).
@@ -42,6 +44,7 @@ class WayExDDPG(WayExTD3):
         target_mode: TargetMode | str = TargetMode.BOUND,
         waypoint_warmup_steps: int = 1000,
         far_bootstrap: bool | None = None,
+        floor_on: FloorOn | str = FloorOn.EVERY,
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
@@ -54,6 +57,7 @@ class WayExDDPG(WayExTD3):
             target_mode=target_mode,
             waypoint_warmup_steps=waypoint_warmup_steps,
             far_bootstrap=far_bootstrap,
+            floor_on=floor_on,
             policy_delay=1,
             target_noise_clip=0.0,
             # as in SB3's DDPG: a positive scale for the noise draw, which the clip above zeroes

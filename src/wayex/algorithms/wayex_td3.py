@@ -32,6 +32,8 @@ class WayExTD3(WayExMixin, ActorCriticUpdate, TD3):
     :param waypoint_warmup_steps: gradient steps on the waypoint floor alone (Alg. 1: 1000).
     :param far_bootstrap: whether transitions into states near no waypoint bootstrap from the
         critic (the paper) or learn the far value alone (see :func:`wayex_target`).
+    :param floor_on: ``every`` (the paper) or ``advance``: which transitions the waypoint floor bounds
+        (see :class:`~wayex.algorithms.targets.FloorOn`).
     :param kwargs: every other TD3 argument.
     """
 

@@ -160,12 +160,19 @@ class TargetSettings:
     """bound (Bellman target lower-bounded by the waypoint floor), paper (Alg. 1 literally) or reward (R is the per-step reward); docs/design.md."""
     far_bootstrap: bool = True
     """Let transitions into states near no waypoint bootstrap from the critic (the paper's max)."""
+    floor_on: Literal["every", "advance"] = "every"
+    """Which transitions the waypoint floor bounds: every (the paper) or advance, only those into a box beyond every box the episode had been in (not in the paper; the others learn the plain Bellman target); docs/design.md."""
     warmup_steps: int = 1000
     """Updates on the waypoint floor alone before the critic's bootstrap enters the target (Alg. 1: 1000)."""
 
     def __post_init__(self) -> None:
         if self.kind not in ("bound", "paper", "reward"):
             raise ValueError(f"kind must be bound, paper or reward, got {self.kind!r}")
+        if self.floor_on not in ("every", "advance"):
+            raise ValueError(f"floor_on must be every or advance, got {self.floor_on!r}")
+        if self.floor_on == "advance" and self.kind == "reward":
+            raise ValueError("floor_on advance gates the waypoint floor, which the target reward does not have: "
+                             "use the target bound or paper, or floor_on every")
         if self.warmup_steps < 0:
             raise ValueError(f"warmup_steps must be >= 0, got {self.warmup_steps}")
 

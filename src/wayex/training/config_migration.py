@@ -34,9 +34,13 @@ VERSION_1_DEFAULTS: dict[str, Any] = {
 
 SETTINGS_BEFORE_THEY_EXISTED: dict[str, Any] = {
     "observe_waypoints": False, "threshold_steps": "both", "task_defaults": False, "eval_full_episodes": 0,
-    "preset": "wayex",
+    "preset": "wayex", "floor_on": "every",
 }
 """What a version-1 run did where its config.yaml predates an option (0.1.0's behaviour)."""
+
+ADDED_TO_VERSION_2: dict[tuple[str, ...], Any] = {("target", "floor_on"): "every"}
+"""Settings added to version 2's layout after its first files were written, each at what a run
+whose file lacks it trained with (the behaviour from before the setting existed)."""
 
 
 def is_version_1(data: dict[str, Any]) -> bool:
@@ -59,8 +63,24 @@ def migrate(data: dict[str, Any]) -> dict[str, Any]:
         if version != SCHEMA_VERSION:
             raise ConfigError(f"schema_version {version!r}: this wayex reads versions 1 to {SCHEMA_VERSION} "
                               "(a newer wayex wrote the file: upgrade wayex to read it)")
-        return data
+        return _with_added_settings(data)
     unknown = set(data) - set(SETTINGS) - set(RESOLUTION_KEYS)
     if unknown:
         raise ValueError(f"unknown config keys: {', '.join(sorted(unknown))}")
     return resolve_settings(library=VERSION_1_DEFAULTS, **{**SETTINGS_BEFORE_THEY_EXISTED, **data}).config.to_dict()
+
+
+def _with_added_settings(data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` with every setting of :data:`ADDED_TO_VERSION_2` that it lacks, where its part is on."""
+    data = dict(data)
+    for (*parents, key), value in ADDED_TO_VERSION_2.items():
+        parent = data
+        for name in parents:
+            part = parent.get(name)
+            if not isinstance(part, dict):  # a part that is off (None) has no settings to add
+                break
+            parent[name] = part = dict(part)
+            parent = part
+        else:
+            parent.setdefault(key, value)
+    return data

@@ -14,7 +14,9 @@ class WaypointRewardWrapper(gym.Wrapper):
     """Adds the waypoint score of each state to ``info``; the env's own reward is untouched.
 
     Per step, ``info`` gets ``waypoint_value`` (Eq. 3 of the state just reached, s_{n+1}),
-    ``waypoint_value_prev`` (of s_n), ``waypoint_index`` and ``waypoint_proximal``. At the end of
+    ``waypoint_value_prev`` (of s_n), ``waypoint_index``, ``waypoint_proximal`` and
+    ``waypoint_advanced`` (s_{n+1} is in the box of a waypoint beyond every box the episode had been
+    in before: the transitions that ``floor_on="advance"`` lets the floor bound). At the end of
     an episode it also gets ``waypoint_episode``: the highest waypoint reached while proximal and
     the mean waypoint value. The replay buffer stores these values at collection time.
 
@@ -42,6 +44,7 @@ class WaypointRewardWrapper(gym.Wrapper):
         info["waypoint_value"] = score.value
         info["waypoint_index"] = score.index
         info["waypoint_proximal"] = score.proximal
+        info["waypoint_advanced"] = score.proximal and score.index > self._best_index
         if score.proximal:
             self._best_index = max(self._best_index, score.index)
         self._prev_value = score.value
