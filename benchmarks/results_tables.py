@@ -457,15 +457,33 @@ FULL_SHARE_HALF = ("`wayex train door-open --expansion-full-share 0.5 --expansio
 FORWARD = "`wayex train door-open --forward-share 0.8 --torch-threads 1`"
 FORWARD_DEMO_STARTS = "`wayex train door-open --demo-starts 0.5 --forward-share 0.8 --torch-threads 1`"
 FORWARD_DEMO_STARTS_NO_FAR = "`wayex train door-open --demo-starts 0.5 --forward-share 0.8 --no-far-bootstrap --torch-threads 1`"
+FORWARD_DEMO_STARTS_ADVANCE = "`wayex train door-open --demo-starts 0.5 --forward-share 0.8 --floor-on advance --torch-threads 1`"
 
 
 def full_distribution_runs() -> list[tuple[str, str, str]]:
     """(configuration, seed, evaluations.csv) of every committed run that records ``success_full``."""
     variants = [(RANGE_RULE, "door_open_range_s{}"), (FULL_SHARE_HALF, "door_open_full05range_s{}"),
                 (FULL_SHARE_ONE, "door_open_full1_s{}"), (FORWARD, "door_open_fc08_s{}"),
-                (FORWARD_DEMO_STARTS, "door_open_ds05fc08_s{}"), (FORWARD_DEMO_STARTS_NO_FAR, "door_open_ds05fc08_nofar_s{}")]
+                (FORWARD_DEMO_STARTS, "door_open_ds05fc08_s{}"), (FORWARD_DEMO_STARTS_NO_FAR, "door_open_ds05fc08_nofar_s{}"),
+                (FORWARD_DEMO_STARTS_ADVANCE, "door_open_ds05fc08_advance_s{}")]
     return [(config, str(s), f"{folder.format(s)}/evaluations.csv") for config, folder in variants for s in (0, 1, 2)
             if (RESULTS / folder.format(s) / "evaluations.csv").is_file()]
+
+
+RECIPE_TASKS = ("rs-door", "pick-and-place", "rs-lift", "assembly", "peg-insert-side")
+
+
+def recipe_runs() -> list[tuple[str, str, str]]:
+    """(configuration, seed, evaluations.csv) of the committed runs of RFCL's two curricula
+    (``--demo-starts 0.5 --forward-share 0.8``) on the tasks other than door-open, each with the
+    ``wayex`` preset otherwise (its task's own settings included)."""
+    rows = []
+    for task in RECIPE_TASKS:
+        config = f"`wayex train {task} --demo-starts 0.5 --forward-share 0.8 --torch-threads 1`"
+        folder = task.replace("-", "_") + "_ds05fc08_s{}"
+        rows += [(config, str(s), f"{folder.format(s)}/evaluations.csv") for s in (0, 1, 2)
+                 if (RESULTS / folder.format(s) / "evaluations.csv").is_file()]
+    return rows
 
 
 BRANCH_HEADER = ["seed", "from", "changed", "to", "full distribution: mean / min / last", "evaluations >= 0.8 full",
