@@ -151,6 +151,13 @@ def test_other_methods_train(tmp_path, method, target):
     assert (result.run_dir / "model.zip").is_file()
 
 
+def test_a_run_with_the_floor_on_advance_trains_with_it_and_says_so(tmp_path):
+    result = train(resolve_config(out=str(tmp_path / "run"), floor_on="advance", **{**TINY, "steps": 200, "eval_freq": 200}))
+    assert yaml.safe_load((result.run_dir / "config.yaml").read_text())["target"]["floor_on"] == "advance"
+    model = WayExSAC.load(result.run_dir / "model.zip", device="cpu")
+    assert model.floor_on == "advance"
+
+
 def test_same_seed_same_run(tmp_path):
     first = train(resolve_config(out=str(tmp_path / "a"), **{**TINY, "steps": 200, "eval_freq": 200}))
     second = train(resolve_config(out=str(tmp_path / "b"), **{**TINY, "steps": 200, "eval_freq": 200}))
