@@ -420,7 +420,7 @@ def rs_lift() -> list[Row]:
 
 
 FULL_HEADER = ["configuration", "seed", "steps", "steps to 80 % on the full distribution", "final / best, full distribution",
-               "steps to 80 % at the demo", "final / best at the demo", "final sigma", "wall-clock, min", "files"]
+               "full distribution after its first 80 %: mean / min", "steps to 80 % at the demo", "final / best at the demo", "final sigma", "wall-clock, min", "files"]
 
 
 def full_distribution_table(rows: list[tuple[str, str, str]]) -> str:
@@ -439,6 +439,9 @@ def full_distribution_table(rows: list[tuple[str, str, str]]) -> str:
                          (f"not reached (best {fmt.format(values[b])} at {k(steps[b])})" if max(values) > 0
                           else "not reached (no success)"))
             cells.append(f"{fmt.format(values[-1])} / {fmt.format(values[b])}")
+            if key == "success_full":  # whether the bar, once reached, was held
+                after = values[reached + 1:] if reached is not None else []
+                cells.append(f"{sum(after) / len(after):.2f} / {min(after):.2f} ({len(after)} evaluations)" if after else "-")
         folder = path.rsplit("/", 1)[0]
         lines.append("| " + " | ".join([config if config != previous else "", seed, k(steps[-1]), *cells,
                                         f"{evaluations[-1]['sigma']:.3g}", f"run: {minutes(evaluations[-1]['wall_time'])}",
@@ -470,19 +473,20 @@ def full_distribution_runs() -> list[tuple[str, str, str]]:
             if (RESULTS / folder.format(s) / "evaluations.csv").is_file()]
 
 
-RECIPE_TASKS = ("rs-door", "pick-and-place", "rs-lift", "assembly", "peg-insert-side")
-
-
-def recipe_runs() -> list[tuple[str, str, str]]:
+def curricula_runs(task: str) -> list[tuple[str, str, str]]:
     """(configuration, seed, evaluations.csv) of the committed runs of RFCL's two curricula
-    (``--demo-starts 0.5 --forward-share 0.8``) on the tasks other than door-open, each with the
-    ``wayex`` preset otherwise (its task's own settings included)."""
+    (``--demo-starts 0.5 --forward-share 0.8``, the ``wayex`` preset otherwise, its task's own
+    settings included) on ``task``, with the floor on every transition and then on advances only
+    (``--floor-on advance``).
+
+    :param task: a task other than door-open (whose runs are in :func:`full_distribution_runs`).
+    """
+    folder = task.replace("-", "_") + "_ds05fc08{}_s{}"
     rows = []
-    for task in RECIPE_TASKS:
-        config = f"`wayex train {task} --demo-starts 0.5 --forward-share 0.8 --torch-threads 1`"
-        folder = task.replace("-", "_") + "_ds05fc08_s{}"
-        rows += [(config, str(s), f"{folder.format(s)}/evaluations.csv") for s in (0, 1, 2)
-                 if (RESULTS / folder.format(s) / "evaluations.csv").is_file()]
+    for option, suffix in (("", ""), (" --floor-on advance", "_advance")):
+        config = f"`wayex train {task} --demo-starts 0.5 --forward-share 0.8{option} --torch-threads 1`"
+        rows += [(config, str(s), f"{folder.format(suffix, s)}/evaluations.csv") for s in (0, 1, 2)
+                 if (RESULTS / folder.format(suffix, s) / "evaluations.csv").is_file()]
     return rows
 
 
@@ -554,6 +558,7 @@ def blocks() -> dict[str, str]:
         "assembly": table(assembly()),
         "pick-and-place": table(pick_and_place()),
         "rs-door": table(rs_door()),
+        "rs-door-full-distribution": full_distribution_table(curricula_runs("rs-door")),
         "rs-lift": table(rs_lift()),
     }
 
