@@ -170,7 +170,7 @@ def compile_forwards(model) -> None:
     stay the module's own, so the model still saves as SB3's; AOTAutograd compiles the backward too."""
     for module in (model.actor, model.critic, model.critic_target):
         module.forward = th.compile(module.forward, dynamic=False)
-BUFFER_INFO = {"waypoint_value": 0.0, "waypoint_value_prev": 0.0, "waypoint_proximal": 0.0}
+BUFFER_INFO = {"waypoint_value": 0.0, "waypoint_value_prev": 0.0, "waypoint_proximal": 0.0, "waypoint_advanced": 0.0}
 
 
 def build(algo: str, batch: int, buffer_size: int, warmup: int, device: str) -> tuple:

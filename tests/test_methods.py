@@ -50,6 +50,7 @@ def test_unknown_method_and_wrong_algo_or_demo_count_are_refused_with_the_fix():
         (dict(expansion_full_share=0.5), "door-open__wayex-bound-fs0.5__s0"),
         (dict(expansion_full_share=1.0, preset="paper"), "door-open__paper-wayex-paper-fs1__s0"),
         (dict(forward_share=0.5), "door-open__wayex-bound-fc0.5__s0"),
+        (dict(floor_on="advance", demo_starts=0.5), "door-open__wayex-bound-advance-ds0.5__s0"),
     ],
 )
 def test_run_names_say_method_reading_algorithm_demos_and_curricula(kwargs, name):
@@ -66,8 +67,11 @@ def test_defaults_that_depend_on_the_method_or_reading_are_resolved_into_the_con
 
 def test_floor_on_advance_needs_a_floor_and_a_known_value():
     assert resolve_config().target.floor_on == "every" and resolve_config(floor_on="advance").target.floor_on == "advance"
-    with pytest.raises(ConfigError, match="target reward does not have"):
-        resolve_config(target="reward", floor_on="advance")
+    for target in ("reward", "paper"):
+        with pytest.raises(ConfigError, match="use the target bound"):
+            resolve_config(target=target, floor_on="advance")
+    with pytest.raises(ConfigError, match="sac-sparse has none"):
+        resolve_config(method="sac-sparse", floor_on="advance")
     with pytest.raises(ConfigError, match="every or advance"):
         resolve_config(floor_on="sometimes")
 

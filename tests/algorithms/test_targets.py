@@ -116,20 +116,18 @@ def test_floor_on_advance_bounds_only_the_transitions_into_a_new_furthest_box(fa
                                          floor_on=FloorOn.ADVANCE, **data), every)
 
 
-def test_floor_on_advance_keeps_the_warm_up_on_the_floor_and_gates_the_paper_reading():
+def test_floor_on_advance_keeps_the_warm_up_on_the_floor():
     data = batch()
     data["waypoint_advanced"] = th.zeros(4, 1)
     th.testing.assert_close(wayex_target(TargetMode.BOUND, warming_up=True, floor_on="advance", **data),
                             wayex_target(TargetMode.BOUND, warming_up=True, **data))
-    # the paper's reading without its floor: gamma (1 - d) V'(s')
-    th.testing.assert_close(wayex_target(TargetMode.PAPER, warming_up=False, floor_on="advance", **data),
-                            th.tensor([[-45.0], [-1.8], [0.0], [-9.0]]))
 
 
 def test_floor_on_advance_says_what_it_needs():
     with pytest.raises(ValueError, match="waypoint_advanced"):
         wayex_target(TargetMode.BOUND, warming_up=False, floor_on="advance", **batch())
-    with pytest.raises(ValueError, match="bound or paper"):
-        wayex_target(TargetMode.REWARD, warming_up=False, floor_on="advance", waypoint_advanced=th.ones(4, 1), **batch())
+    for mode in (TargetMode.REWARD, TargetMode.PAPER):  # no floor to gate; no step cost where it is off
+        with pytest.raises(ValueError, match="bound only"):
+            wayex_target(mode, warming_up=False, floor_on="advance", waypoint_advanced=th.ones(4, 1), **batch())
     with pytest.raises(ValueError):
         wayex_target(TargetMode.BOUND, warming_up=False, floor_on="sometimes", **batch())

@@ -14,6 +14,8 @@ from stable_baselines3.common.logger import Logger
 from torch.nn import functional as F
 
 from wayex.algorithms import (
+    FloorOn,
+    HostLog,
     TargetMode,
     WayExDDPG,
     WayExSAC,
@@ -177,10 +179,10 @@ def test_critic_target_is_wayex_target_of_the_algorithms_own_next_values(cls, mo
         assert 0.0 < floor_active < 1.0  # the batch exercises both sides of the max
 
 
-@pytest.mark.parametrize("mode", ["bound", "paper"])
 @pytest.mark.parametrize("cls", ALGORITHMS, ids=lambda c: c.__name__)
-def test_floor_on_advance_reaches_every_algorithms_target_and_survives_save_and_load(cls, mode, point_env, point_demo_states, monkeypatch, tmp_path):
+def test_floor_on_advance_reaches_every_algorithms_target_and_survives_save_and_load(cls, point_env, point_demo_states, monkeypatch, tmp_path):
     env = make_env(point_env, point_demo_states)
+    mode = "bound"
     model, batch, targets = fixed_model(cls, env, monkeypatch, target_mode=mode, waypoint_warmup_steps=0, floor_on="advance")
     th.manual_seed(123)
     next_values = expected_next_values(model, batch)
@@ -195,10 +197,17 @@ def test_floor_on_advance_reaches_every_algorithms_target_and_survives_save_and_
     floor = floor_of(mode)
     held_up = (expected <= floor) & ((BATCH["waypoint_advanced"] > 0) | (expected == floor))
     assert model.logger.name_to_value["wayex/floor_active_fraction"] == pytest.approx(held_up.float().mean().item())
+    logged = model.logger.name_to_value["wayex/floor_active_fraction"]
     model.save(tmp_path / "model.zip")
-    assert cls.load(tmp_path / "model.zip", device="cpu").floor_on == "advance"
-    with pytest.raises(ValueError, match="floor_on"):
-        make_model(cls, env, target_mode="reward", floor_on="advance")
+    loaded = cls.load(tmp_path / "model.zip", device="cpu")  # holds the option as the string SB3 saved
+    assert FloorOn(loaded.floor_on) is FloorOn.ADVANCE
+    log = HostLog()
+    with th.no_grad():
+        th.testing.assert_close(loaded._wayex_critic_target(batch, next_values, update=0, log=log), expected)
+    assert log.means()["wayex/floor_active_fraction"] == pytest.approx(logged)
+    for other in ("reward", "paper"):
+        with pytest.raises(ValueError, match="floor_on"):
+            make_model(cls, env, target_mode=other, floor_on="advance")
 
 
 @pytest.mark.parametrize("cls", ALGORITHMS, ids=lambda c: c.__name__)

@@ -126,6 +126,23 @@ def next_values_alone(model: WayExCrossQ, batch: WaypointReplayBufferSamples, *,
     return q.min(dim=1, keepdim=True).values - th.exp(model.log_ent_coef.detach()) * next_log_prob.reshape(-1, 1)
 
 
+def test_the_floor_on_advance_reaches_the_joint_passs_target(point_env, point_demo_states, monkeypatch):
+    env = make_env(point_env, point_demo_states)
+    model, batch, targets = fixed_model(env, monkeypatch, target_mode="bound", waypoint_warmup_steps=0, floor_on="advance")
+    # the mid-demo row (not an advance) at a waypoint value whose floor lies above the critic's bootstrap
+    batch = batch._replace(waypoint_values=th.tensor([[-1.0], [0.0], [0.0], [-9.0]]))
+    monkeypatch.setattr(model.replay_buffer, "sample", lambda batch_size, env=None: batch)
+    _, next_values = joint_pass(model, batch)
+    columns = {k: getattr(batch, k) for k in ("rewards", "dones", "waypoint_values", "waypoint_values_prev",
+                                              "waypoint_proximal", "waypoint_advanced")}
+    expected = wayex_target("bound", discounts=GAMMA, next_values=next_values, warming_up=False, floor_on="advance", **columns)
+    model.train(gradient_steps=1, batch_size=4)
+    th.testing.assert_close(targets[0], expected)
+    every = wayex_target("bound", discounts=GAMMA, next_values=next_values, warming_up=False, **columns)
+    assert expected[1] < every[1] == -1.0  # without the floor, the bootstrap alone
+    th.testing.assert_close(expected[[0, 2, 3]], every[[0, 2, 3]])
+
+
 @pytest.mark.parametrize("far_bootstrap", [True, False])
 @pytest.mark.parametrize("mode", [m.value for m in TargetMode])
 def test_the_target_is_the_wayex_target_of_the_joint_passs_next_values(mode, far_bootstrap, point_env, point_demo_states, monkeypatch):

@@ -19,6 +19,7 @@ __all__ = [
     "AWAC",
     "CrossQUpdate",
     "DeviceLog",
+    "FloorOn",
     "HostLog",
     "MCACSAC",
     "MCReturnReplayBuffer",

@@ -41,7 +41,7 @@ class TargetMode(str, Enum):
 
 
 class FloorOn(str, Enum):
-    """Which transitions the waypoint floor bounds (``bound`` and ``paper``; not in the paper).
+    """Which transitions the waypoint floor of the ``bound`` target bounds (not in the paper).
 
     ``every`` (the paper): every transition's target is at least its floor.
 
@@ -122,13 +122,14 @@ def wayex_target(
         a transition into a state near no waypoint learns the floor alone (the far value), so that
         the critic cannot extrapolate demo values into regions no waypoint vouches for.
     :param floor_on: which transitions the floor bounds once the warm-up is over (:class:`FloorOn`);
-        ``advance`` needs a floor (``bound`` or ``paper``) and ``waypoint_advanced``.
+        ``advance`` needs the ``bound`` reading and ``waypoint_advanced``.
     :param waypoint_advanced: 1 where s_{n+1} was in a box beyond every box its episode had been in
         before, shape (B, 1); needed for ``floor_on="advance"``.
     """
     floor_on = FloorOn(floor_on)
-    if floor_on is FloorOn.ADVANCE and TargetMode(mode) is TargetMode.REWARD:
-        raise ValueError('floor_on="advance" needs a floor to gate: the targets bound or paper, not reward')
+    if floor_on is FloorOn.ADVANCE and TargetMode(mode) is not TargetMode.BOUND:
+        # paper's bootstrap has no step cost: a parked policy's values would drift up, not down
+        raise ValueError('floor_on="advance" gates the floor of the target bound only')
     floor = waypoint_floor(
         mode,
         rewards=rewards,

@@ -78,8 +78,8 @@ class WayExMixin:
         self.waypoint_warmup_steps = waypoint_warmup_steps
         self.far_bootstrap = self.target_mode is not TargetMode.REWARD if far_bootstrap is None else far_bootstrap
         self.floor_on = FloorOn(floor_on)
-        if self.floor_on is FloorOn.ADVANCE and self.target_mode is TargetMode.REWARD:
-            raise ValueError(f'{name}: floor_on="advance" gates the waypoint floor, which target_mode="reward" does not have')
+        if self.floor_on is FloorOn.ADVANCE and self.target_mode is not TargetMode.BOUND:
+            raise ValueError(f'{name}: floor_on="advance" gates the floor of target_mode="bound" only, got {self.target_mode.value!r}')
         super().__init__(policy, env, **kwargs)  # type: ignore[call-arg]
 
     def _sample_waypoint_batch(self, batch_size: int) -> WaypointReplayBufferSamples:
@@ -133,23 +133,25 @@ class WayExMixin:
             waypoint_values=replay_data.waypoint_values,
             waypoint_values_prev=replay_data.waypoint_values_prev,
         )
+        # a loaded model holds both options as the plain strings SB3 saved
+        mode, floor_on = TargetMode(self.target_mode), FloorOn(self.floor_on)
         target = wayex_target(
-            self.target_mode,
+            mode,
             next_values=next_values,
             warming_up=update < self.waypoint_warmup_steps,
             waypoint_proximal=replay_data.waypoint_proximal,
             far_bootstrap=self.far_bootstrap,
-            floor_on=self.floor_on,
+            floor_on=floor_on,
             waypoint_advanced=replay_data.waypoint_advanced,
             **batch,
         )
         # The floor is one value per transition, (B, 1); against (B, N) quantiles it bounds every
         # quantile, and the warm-up's floor-only target becomes a point mass on all of them.
         target = th.broadcast_to(target, th.broadcast_shapes(target.shape, next_values.shape))
-        if self.target_mode is not TargetMode.REWARD:  # the reward reading has no floor to hold targets up
-            floor = waypoint_floor(self.target_mode, **batch)
+        if mode is not TargetMode.REWARD:  # the reward reading has no floor to hold targets up
+            floor = waypoint_floor(mode, **batch)
             held_up = target <= floor
-            if self.floor_on is FloorOn.ADVANCE and update >= self.waypoint_warmup_steps:
+            if floor_on is FloorOn.ADVANCE and update >= self.waypoint_warmup_steps:
                 # a transition the floor does not bound has the bootstrap as its target, even below the floor
                 held_up = held_up & ((replay_data.waypoint_advanced > 0) | (target == floor))
             log.append("wayex/floor_active_fraction", held_up.float().mean())

@@ -170,9 +170,9 @@ class TargetSettings:
             raise ValueError(f"kind must be bound, paper or reward, got {self.kind!r}")
         if self.floor_on not in ("every", "advance"):
             raise ValueError(f"floor_on must be every or advance, got {self.floor_on!r}")
-        if self.floor_on == "advance" and self.kind == "reward":
-            raise ValueError("floor_on advance gates the waypoint floor, which the target reward does not have: "
-                             "use the target bound or paper, or floor_on every")
+        if self.floor_on == "advance" and self.kind != "bound":
+            raise ValueError(f"floor_on advance gates the floor of the target bound; the target {self.kind} "
+                             "would learn without its step cost where the floor is off: use the target bound, or floor_on every")
         if self.warmup_steps < 0:
             raise ValueError(f"warmup_steps must be >= 0, got {self.warmup_steps}")
 
@@ -354,7 +354,8 @@ class TrainConfig:
     def run_name(self) -> str:
         """Deterministic name: ``<task>__<method tag>__s<seed>``.
 
-        The tag is ``wayex-<target>[-<algo>]`` for WayEx (the algorithm only when not SAC),
+        The tag is ``wayex-<target>[-advance][-<algo>]`` for WayEx (``-advance`` with the floor on
+        advances only, the algorithm only when not SAC),
         ``<method>-d<demos>`` for the methods that learn from demo transitions, the method otherwise,
         and ends in ``-ds<p>`` with demo starts, ``-fs<p>`` with a share of full-distribution
         episodes and ``-fc<p>`` with the forward curriculum, so that runs with and without a
@@ -364,7 +365,8 @@ class TrainConfig:
 
         method = get_method(self.method)
         if method.uses_waypoints:
-            tag = f"wayex-{self.target.kind}" + ("" if self.agent.algo == "sac" else f"-{self.agent.algo}")
+            tag = f"wayex-{self.target.kind}" + ("-advance" if self.target.floor_on == "advance" else "") + \
+                ("" if self.agent.algo == "sac" else f"-{self.agent.algo}")
         elif method.learns_from_demo_transitions:
             tag = f"{self.method}-d{self.demo.count}"
         else:

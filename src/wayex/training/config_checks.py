@@ -75,6 +75,9 @@ def check_train_config(config: TrainConfig) -> None:
             f"--forward-share {config.forward.share:g} and --expansion-full-share {config.expansion.full_share:g} both place "
             "training episodes from the full distribution: give one (--forward-share moves with success, the other is fixed)"
         )
+    if config.target.floor_on != "every" and not method.uses_waypoints:
+        raise ConfigError(f"--floor-on {config.target.floor_on} gates the waypoint floor, and {config.method} has none "
+                          "(use --method wayex)")
     if config.reward.observe_waypoints and not method.uses_waypoints:
         raise ConfigError(f"--observe-waypoints needs a waypoint rewarder, and {config.method} has none (use --method wayex)")
     try:  # the rewarder's own checks (threshold floor, near settings), before a run folder is made
