@@ -8,6 +8,7 @@ Nothing is trained or evaluated here.
 
     python benchmarks/results_tables.py > /tmp/tables.md       # print every table as Markdown
     python benchmarks/results_tables.py --check docs/results.md  # exit 1 if the page's tables differ
+    python benchmarks/results_tables.py --update docs/results.md # rewrite the page's blocks in place
 
 Each table (and each note computed with it) is printed after a marker line
 ``<!-- results_tables: NAME -->`` and ends at the next blank line; ``--check`` compares each such
@@ -579,11 +580,45 @@ def page_blocks(text: str) -> dict[str, str]:
     return found
 
 
+def update_page(text: str, computed: dict[str, str]) -> str:
+    """The page with every marker's block replaced by its computed body (the prose is untouched).
+
+    :param text: the page's Markdown.
+    :param computed: the blocks by name, from :func:`blocks`.
+    :return: the new page; a marker whose name is not computed raises ``KeyError``.
+    """
+    lines = text.splitlines()
+    out: list[str] = []
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        out.append(line)
+        i += 1
+        m = re.fullmatch(r"<!-- results_tables: (\S+) -->", line.strip())
+        if not m:
+            continue
+        if m.group(1) not in computed:
+            raise KeyError(f"the page has a block {m.group(1)!r} that results_tables.py does not compute")
+        while i < len(lines) and lines[i].strip():
+            i += 1
+        out.extend(computed[m.group(1)].splitlines())
+    return "\n".join(out) + ("\n" if text.endswith("\n") else "")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--check", metavar="PAGE", help="compare the page's tables with the computed ones; exit 1 if any differs")
+    parser.add_argument("--update", metavar="PAGE", help="rewrite the page's tables from the committed files, leaving its prose as it is")
     args = parser.parse_args(argv)
     computed = blocks()
+    if args.update:
+        page_path = Path(args.update)
+        new_text = update_page(page_path.read_text(), computed)
+        temporary = page_path.with_name(f".{page_path.name}.tmp")
+        temporary.write_text(new_text)
+        temporary.replace(page_path)
+        print(f"{args.update}: {len(page_blocks(new_text))} blocks written")
+        return 0
     if args.check:
         page = page_blocks(Path(args.check).read_text())
         bad = [name for name in computed if page.get(name) != computed[name]]

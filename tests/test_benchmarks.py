@@ -48,3 +48,19 @@ def test_the_branch_table_compares_every_branch_over_the_steps_all_reached():
     assert rows[0].split(" | ")[2] == "none: the run itself, not interrupted"
     assert {row.split(" | ")[1] for row in rows} == {"90k"} and {row.split(" | ")[3] for row in rows} == {"130k"}
     assert any("far_bootstrap True -> False" in row for row in rows)
+
+
+def test_updating_a_page_rewrites_its_blocks_and_keeps_its_prose():
+    tables = _load("results_tables")
+    page = "# Title\n\nprose before\n\n<!-- results_tables: a -->\n| old |\n|---|\n\nprose after\n"
+    new = tables.update_page(page, {"a": "| new |\n|---|\n| 1 |"})
+    assert new == "# Title\n\nprose before\n\n<!-- results_tables: a -->\n| new |\n|---|\n| 1 |\n\nprose after\n"
+    assert tables.page_blocks(new) == {"a": "| new |\n|---|\n| 1 |"}
+    empty = "<!-- results_tables: a -->\n\ntext\n"  # a marker whose block is not generated yet
+    assert tables.update_page(empty, {"a": "| t |"}) == "<!-- results_tables: a -->\n| t |\n\ntext\n"
+    try:
+        tables.update_page("<!-- results_tables: gone -->\n", {"a": "x"})
+    except KeyError as error:
+        assert "gone" in str(error)
+    else:
+        raise AssertionError("a block that is not computed must not pass silently")
