@@ -462,6 +462,8 @@ FORWARD = "`wayex train door-open --forward-share 0.8 --torch-threads 1`"
 FORWARD_DEMO_STARTS = "`wayex train door-open --demo-starts 0.5 --forward-share 0.8 --torch-threads 1`"
 FORWARD_DEMO_STARTS_NO_FAR = "`wayex train door-open --demo-starts 0.5 --forward-share 0.8 --no-far-bootstrap --torch-threads 1`"
 FORWARD_DEMO_STARTS_ADVANCE = "`wayex train door-open --demo-starts 0.5 --forward-share 0.8 --floor-on advance --torch-threads 1`"
+SPARSE_FORWARD_DEMO_STARTS = ("`wayex train door-open --method sac-sparse --demo-starts 0.5 --forward-share 0.8 --torch-threads 1` "
+                              "(SAC (S), the control: the same curricula and demo, no waypoint reward)")
 
 
 def full_distribution_runs() -> list[tuple[str, str, str]]:
@@ -469,7 +471,8 @@ def full_distribution_runs() -> list[tuple[str, str, str]]:
     variants = [(RANGE_RULE, "door_open_range_s{}"), (FULL_SHARE_HALF, "door_open_full05range_s{}"),
                 (FULL_SHARE_ONE, "door_open_full1_s{}"), (FORWARD, "door_open_fc08_s{}"),
                 (FORWARD_DEMO_STARTS, "door_open_ds05fc08_s{}"), (FORWARD_DEMO_STARTS_NO_FAR, "door_open_ds05fc08_nofar_s{}"),
-                (FORWARD_DEMO_STARTS_ADVANCE, "door_open_ds05fc08_advance_s{}")]
+                (FORWARD_DEMO_STARTS_ADVANCE, "door_open_ds05fc08_advance_s{}"),
+                (SPARSE_FORWARD_DEMO_STARTS, "door_open_sac_sparse_ds05fc08_s{}")]
     return [(config, str(s), f"{folder.format(s)}/evaluations.csv") for config, folder in variants for s in (0, 1, 2)
             if (RESULTS / folder.format(s) / "evaluations.csv").is_file()]
 
@@ -489,6 +492,75 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
         rows += [(config, str(s), f"{folder.format(suffix, s)}/evaluations.csv") for s in (0, 1, 2)
                  if (RESULTS / folder.format(suffix, s) / "evaluations.csv").is_file()]
     return rows
+
+
+RECIPE = "--demo-starts 0.5 --forward-share 0.8 --floor-on advance"
+"""The recipe's options as its runs gave them (the ``wayex`` preset's for WayEx since it took them over)."""
+
+HEADLINE_BARS = {"door-open": 0.8, "pick-and-place": 0.6, "rs-lift": 0.6, "rs-door": 0.6, "assembly": 0.5,
+                 "peg-insert-side": 0.5}
+"""Each task's bar on the full distribution, from the issue that asked for one recipe (within 200k
+steps on door-open, pick-and-place, rs-lift and rs-door; assembly and peg-insert-side: steps to 50 %)."""
+
+HEADLINE_BUDGET = 200_000
+
+HEADLINE_CONTROLS = {"door-open": ("SAC (S) + the curricula", "door_open_sac_sparse_ds05fc08_s{}")}
+"""Per task: a control on the same demos and curricula, and its folders' pattern."""
+
+HEADLINE_HEADER = ["task", "bar, full distribution", "seeds run", "seeds at the bar within 200k", "steps to the bar, full distribution",
+                   "steps to 80 % at the demo", "final full distribution", "wall-clock to the bar, min", "control: final / best, full distribution",
+                   "files"]
+
+
+def recipe_folder(task: str) -> str:
+    """The folders' pattern of a task's recipe runs (``{}``: the seed)."""
+    return task.replace("-", "_") + "_ds05fc08_advance_s{}"
+
+
+def _per_seed(cells: list[str]) -> str:
+    return " / ".join(cells)
+
+
+def headline_row(task: str) -> list[str]:
+    """One task's row of the headline table, from its recipe runs' ``evaluations.csv`` (seeds 0-2;
+    the per-seed cells in the order of the seeds run).
+
+    :param task: a key of :data:`HEADLINE_BARS`.
+    """
+    bar = HEADLINE_BARS[task]
+    folders = [recipe_folder(task).format(s) for s in (0, 1, 2)]
+    folders = [f for f in folders if (RESULTS / f / "evaluations.csv").is_file()]
+    control_name, control_pattern = HEADLINE_CONTROLS.get(task, (None, None))
+    control = "not measured"
+    if control_pattern is not None:
+        runs = [(s, read_evaluations(RESULTS / control_pattern.format(s) / "evaluations.csv")) for s in (0, 1, 2)
+                if (RESULTS / control_pattern.format(s) / "evaluations.csv").is_file()]
+        if runs:
+            control = control_name + ": " + ", ".join(
+                f"seed {s} {r[-1]['success_full']:.2f} / {max(x['success_full'] for x in r):.2f} ({k(r[-1]['timesteps'])})"
+                for s, r in runs)
+    if not folders:
+        return [task, f"{bar:.1f}", "none yet with the recipe", "-", "-", "-", "-", "-", control, "-"]
+    to_bar, to_demo, final, wall, reached = [], [], [], [], 0
+    seeds_run = ", ".join(f.rsplit("_s", 1)[1] for f in folders)
+    for folder in folders:
+        evaluations = [r for r in read_evaluations(RESULTS / folder / "evaluations.csv") if r["timesteps"] <= HEADLINE_BUDGET]
+        hit = next((r for r in evaluations if r["success_full"] >= bar), None)
+        demo = next((r for r in evaluations if r["success_demo"] >= 0.8), None)
+        reached += hit is not None
+        to_bar.append(k(hit["timesteps"]) if hit else f"not in {k(evaluations[-1]['timesteps'])}")
+        to_demo.append(k(demo["timesteps"]) if demo else f"not in {k(evaluations[-1]['timesteps'])}")
+        final.append(f"{evaluations[-1]['success_full']:.2f} ({k(evaluations[-1]['timesteps'])})")
+        wall.append(minutes(hit["wall_time"]) if hit else "-")
+    files = ", ".join(f"[{f}]({LINK_PREFIX}{f}/)" for f in folders)
+    return [task, f"{bar:.1f}", seeds_run, f"{reached} of {len(folders)}", _per_seed(to_bar), _per_seed(to_demo), _per_seed(final), _per_seed(wall), control, files]
+
+
+def headline_table() -> str:
+    """One row per task: the recipe (`wayex train TASK`, :data:`RECIPE` given) against its bar, seed by seed."""
+    lines = ["| " + " | ".join(HEADLINE_HEADER) + " |", "|" + "---|" * len(HEADLINE_HEADER)]
+    lines += ["| " + " | ".join(headline_row(task)) + " |" for task in HEADLINE_BARS]
+    return "\n".join(lines)
 
 
 BRANCH_HEADER = ["seed", "from", "changed", "to", "full distribution: mean / min / last", "evaluations >= 0.8 full",
@@ -550,6 +622,7 @@ def door_open_branches(forks: tuple[tuple[int, str], ...] = ((1, "90k"), (2, "70
 def blocks() -> dict[str, str]:
     """Every table and computed note, by name, in page order."""
     return {
+        "headline": headline_table(),
         "full-distribution": full_distribution_table(full_distribution_runs()),
         "door-open-branches": door_open_branches(),
         "door-open": table(door_open()),
@@ -558,9 +631,11 @@ def blocks() -> dict[str, str]:
         "peg-insert-side-diagnostics": peg_diagnostics_note(),
         "assembly": table(assembly()),
         "pick-and-place": table(pick_and_place()),
+        "pick-and-place-full-distribution": full_distribution_table(curricula_runs("pick-and-place")),
         "rs-door": table(rs_door()),
         "rs-door-full-distribution": full_distribution_table(curricula_runs("rs-door")),
         "rs-lift": table(rs_lift()),
+        "rs-lift-full-distribution": full_distribution_table(curricula_runs("rs-lift")),
     }
 
 

@@ -64,3 +64,20 @@ def test_updating_a_page_rewrites_its_blocks_and_keeps_its_prose():
         assert "gone" in str(error)
     else:
         raise AssertionError("a block that is not computed must not pass silently")
+
+
+def test_the_headline_row_counts_the_seeds_that_reached_the_bar_within_the_budget(tmp_path, monkeypatch):
+    tables = _load("results_tables")
+    monkeypatch.setattr(tables, "RESULTS", tmp_path)
+    columns = "timesteps,success_demo,success_sigma,success_full,mean_return,sigma,wall_time\n"
+    runs = {0: ["5000,0.0,0,0.1,-50,0,60", "10000,0.9,0,0.65,-20,0,120", "15000,1.0,0,0.5,-20,0,180"],
+            1: ["5000,0.0,0,0.0,-50,0,60", "10000,0.3,0,0.55,-50,0,120"],
+            2: ["100000,0.0,0,0.0,-50,0,60", "205000,1.0,0,0.9,-20,0,7000"]}  # its only success past the budget
+    for seed, rows in runs.items():
+        folder = tmp_path / tables.recipe_folder("rs-lift").format(seed)
+        folder.mkdir()
+        (folder / "evaluations.csv").write_text(columns + "\n".join(rows) + "\n")
+    row = tables.headline_row("rs-lift")
+    assert row[:8] == ["rs-lift", "0.6", "0, 1, 2", "1 of 3", "10k / not in 10k / not in 100k",
+                       "10k / not in 10k / not in 100k", "0.50 (15k) / 0.55 (10k) / 0.00 (100k)", "2 / - / -"]
+    assert tables.headline_row("assembly")[2] == "none yet with the recipe"
