@@ -494,8 +494,11 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
     return rows
 
 
-RECIPE = "--demo-starts 0.5 --forward-share 0.8 --floor-on advance"
+RECIPE = "--demo-starts 0.5 --forward-share 0.8"
 """The recipe's options as its runs gave them (the ``wayex`` preset's for WayEx since it took them over)."""
+
+RECIPE_TASK_OPTIONS = {"rs-door": "--floor-on advance"}
+"""The options a task's own settings add to the recipe (``TaskSpec.train_defaults``), as its runs gave them."""
 
 HEADLINE_BARS = {"door-open": 0.8, "pick-and-place": 0.6, "rs-lift": 0.6, "rs-door": 0.6, "assembly": 0.5,
                  "peg-insert-side": 0.5}
@@ -513,8 +516,10 @@ HEADLINE_HEADER = ["task", "bar, full distribution", "seeds run", "seeds at the 
 
 
 def recipe_folder(task: str) -> str:
-    """The folders' pattern of a task's recipe runs (``{}``: the seed)."""
-    return task.replace("-", "_") + "_ds05fc08_advance_s{}"
+    """The folders' pattern of a task's recipe runs (``{}``: the seed): ``_advance`` where the task's
+    own settings put the floor on advances only (:data:`RECIPE_TASK_OPTIONS`)."""
+    floor = "_advance" if "--floor-on advance" in RECIPE_TASK_OPTIONS.get(task, "") else ""
+    return task.replace("-", "_") + f"_ds05fc08{floor}_s{{}}"
 
 
 def _per_seed(cells: list[str]) -> str:
@@ -557,7 +562,8 @@ def headline_row(task: str) -> list[str]:
 
 
 def headline_table() -> str:
-    """One row per task: the recipe (`wayex train TASK`, :data:`RECIPE` given) against its bar, seed by seed."""
+    """One row per task: the recipe (`wayex train TASK`, :data:`RECIPE` and the task's
+    :data:`RECIPE_TASK_OPTIONS` given) against its bar, seed by seed."""
     lines = ["| " + " | ".join(HEADLINE_HEADER) + " |", "|" + "---|" * len(HEADLINE_HEADER)]
     lines += ["| " + " | ".join(headline_row(task)) + " |" for task in HEADLINE_BARS]
     return "\n".join(lines)

@@ -81,3 +81,4 @@ def test_the_headline_row_counts_the_seeds_that_reached_the_bar_within_the_budge
     assert row[:8] == ["rs-lift", "0.6", "0, 1, 2", "1 of 3", "10k / not in 10k / not in 100k",
                        "10k / not in 10k / not in 100k", "0.50 (15k) / 0.55 (10k) / 0.00 (100k)", "2 / - / -"]
     assert tables.headline_row("assembly")[2] == "none yet with the recipe"
+    assert tables.recipe_folder("rs-door") == "rs_door_ds05fc08_advance_s{}" and tables.recipe_folder("door-open") == "door_open_ds05fc08_s{}"
