@@ -39,7 +39,7 @@ def test_only_the_options_given_reach_the_resolution():
                      "max_threshold_growth": None, "expansion": False, "target": "paper"}
     config = resolve_config(**given)
     assert config.steps == 123 and config.agent.net_arch == (8, 8) and config.reward.growth.max_growth is None
-    assert config.expansion is None and config.target.kind == "paper" and config.run_name == "door-open__wayex-paper__s0"
+    assert config.expansion is None and config.target.kind == "paper" and config.run_name == "door-open__wayex-paper-ds0.5-fc0.8__s0"
 
 
 def test_bad_values_are_refused():

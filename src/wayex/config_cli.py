@@ -66,7 +66,10 @@ def add_setting_options(parser: argparse.ArgumentParser, *, skip: set[str] = fro
     """
     from wayex.training.settings import SETTINGS, library_settings, option, part_of, setting_docs, setting_types
 
+    from wayex.presets import get_preset
+
     hints, docs, defaults = setting_types(), setting_docs(), library_settings()
+    recipe = get_preset("wayex").waypoint_settings
     groups = {part: parser.add_argument_group(title) for part, title in _GROUPS.items()}
     groups[None].add_argument("--task-defaults", action=argparse.BooleanOptionalAction, default=argparse.SUPPRESS,
                               help="start from the task's own settings (`wayex tasks` lists them) where the preset "
@@ -76,7 +79,8 @@ def add_setting_options(parser: argparse.ArgumentParser, *, skip: set[str] = fro
             continue
         tp, optional = _strip_optional(hints[name])
         default = defaults[name]
-        help_text = f"{docs[name]} (default: {'none' if default is None else default})"
+        help_text = f"{docs[name]} (default: {'none' if default is None else default}"
+        help_text += f"; the wayex preset's for WayEx: {recipe[name]})" if name in recipe else ")"
         kwargs: dict[str, Any] = dict(dest=name, default=argparse.SUPPRESS)
         group = groups[part_of(name)]
         if tp is bool:

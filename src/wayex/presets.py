@@ -13,7 +13,10 @@ no task settings and none of wayex's extensions. Where the paper gives no number
 threshold, SAC's constants) it takes the library's reading of the paper's text (the initial
 threshold of 5 cm) or stable-baselines3's SAC default (tau 0.005, 100 random steps), never a
 value tuned on a task. ``wayex`` is the project's recipe: the library's defaults, which go beyond
-the paper wherever a measurement said so (docs/design.md), and the task's own settings.
+the paper wherever a measurement said so (docs/design.md), for WayEx RFCL's two curricula (demo
+starts and the forward curriculum) and the waypoint floor on advances only
+(:data:`WAYEX_SETTINGS`), and the task's own settings. The baselines take the library's defaults
+under it: they stay the paper's baselines.
 """
 
 from __future__ import annotations
@@ -33,14 +36,29 @@ class Preset:
     :param name: what ``--preset`` takes.
     :param description: one line for ``--help``.
     :param settings: the values this preset gives, over the library's defaults.
+    :param waypoint_settings: the values it gives, over ``settings``, only to the methods that learn
+        from the waypoint reward (WayEx on any algorithm): a baseline under the preset stays the
+        paper's baseline.
     """
 
     name: str
     description: str
     settings: Mapping[str, Any] = field(default_factory=dict)
+    waypoint_settings: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "settings", MappingProxyType(dict(self.settings)))
+        object.__setattr__(self, "waypoint_settings", MappingProxyType(dict(self.waypoint_settings)))
+
+    def settings_for(self, *, uses_waypoints: bool) -> dict[str, Any]:
+        """The values this preset gives a method.
+
+        >>> get_preset("wayex").settings_for(uses_waypoints=False)
+        {}
+
+        :param uses_waypoints: whether the method learns from the waypoint reward.
+        """
+        return {**self.settings, **(self.waypoint_settings if uses_waypoints else {})}
 
 
 PAPER_SETTINGS: dict[str, Any] = {
@@ -77,8 +95,17 @@ PAPER_SETTINGS: dict[str, Any] = {
 }
 """The paper's method, every constant from its text (§III-C to §III-E, Alg. 1, Fig. 3)."""
 
+WAYEX_SETTINGS: dict[str, Any] = {
+    "demo_starts": 0.5,                   # RFCL's reverse curriculum from the demo's states
+    "forward_share": 0.8,                 # RFCL's forward curriculum over the task's placements
+    "floor_on": "advance",                # the waypoint floor only on a transition into a new box
+}
+"""The project's recipe for WayEx over the library's defaults (docs/design.md, "The recipe"; the
+measurements: docs/results.md): RFCL's two curricula and the floor on advances only."""
+
 PRESETS: dict[str, Preset] = {
-    "wayex": Preset(name="wayex", description="the project's recipe: the library's defaults and the task's own settings"),
+    "wayex": Preset(name="wayex", description="the project's recipe: the library's defaults, for WayEx RFCL's two curricula "
+                    "and the floor on advances, and the task's own settings", waypoint_settings=WAYEX_SETTINGS),
     "paper": Preset(name="paper", description="the paper's method exactly as written (Eq. 2-4, Alg. 1, batch 2048)",
                     settings=PAPER_SETTINGS),
 }

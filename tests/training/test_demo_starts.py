@@ -115,7 +115,7 @@ def test_demo_starts_are_refused_where_they_cannot_work(tmp_path, monkeypatch):
     with pytest.raises(ConfigError, match="--demo-start-step"):
         resolve_config(demo_starts=0.5, demo_start_step=0)
     with pytest.raises(ConfigError, match="--demo-start-target-entropy shapes a part that is off: turn it on with --demo-starts"):
-        resolve_config(demo_start_target_entropy=-4.0)
+        resolve_config(demo_starts=0, demo_start_target_entropy=-4.0)
     with pytest.raises(ConfigError, match="--algo sac, tqc or crossq with --ent-coef auto"):
         resolve_config(demo_starts=0.5, demo_start_target_entropy=-4.0, ent_coef="0.1")
 

@@ -301,7 +301,8 @@ class TrainConfig:
     """One run: a task, a method, a seed and every hyper-parameter, saved as ``config.yaml``.
 
     Built from flat settings by :func:`wayex.training.settings.resolve_config`; built directly,
-    its defaults are the ``wayex`` preset's on a task without settings of its own.
+    its defaults are the library's, without the ``wayex`` preset's recipe (its curricula and the
+    floor on advances, :data:`wayex.presets.WAYEX_SETTINGS`) and without a task's own settings.
 
     >>> TrainConfig(seed=2, agent=AgentSettings(batch_size=64)).run_name
     'door-open__wayex-bound__s2'

@@ -176,8 +176,8 @@ def _part_defaults() -> dict[str, Any]:
 
 @functools.cache
 def library_settings() -> dict[str, Any]:
-    """The library's value of every setting (what the ``wayex`` preset keeps): the config's defaults,
-    with the derived settings none."""
+    """The library's value of every setting (the first layer, under every preset): the config's
+    defaults, with the derived settings none."""
     values = flatten(TrainConfig())
     values.update({name: None for name in DERIVED})
     return values
@@ -267,7 +267,7 @@ def resolve_settings(*, library: Mapping[str, Any] | None = None, **given: Any) 
         preset = get_preset(given.get("preset", values["preset"]))
     except ValueError as error:
         raise ConfigError(f"--preset: {error}") from None
-    for name, value in preset.settings.items():
+    for name, value in preset.settings_for(uses_waypoints=_uses_waypoints(given.get("method", values["method"]))).items():
         if name == "task_defaults":
             task_defaults = value if task_defaults is None else task_defaults
             continue
@@ -277,8 +277,36 @@ def resolve_settings(*, library: Mapping[str, Any] | None = None, **given: Any) 
         _take_task_settings(values, sources, task, given)
     for name, value in given.items():
         values[name], sources[name] = value, "given"
+    _give_way(values, sources, preset.name)
     _derive(values, sources)
     return Resolution(config=build_config(values, given=set(given)), sources=sources)
+
+
+def _give_way(values: dict[str, Any], sources: dict[str, str], preset: str) -> None:
+    """A preset's value that a given one makes meaningless or contradicts goes back to the library's.
+
+    The floor on advances gates the ``bound`` target's floor (another ``--target`` has none to
+    gate), and a given ``--expansion-full-share`` places episodes from the full distribution as the
+    forward curriculum would: the preset's ``floor_on`` and ``forward_share`` give way to them,
+    where the same values given by the user are refused (:mod:`wayex.training.config_checks`).
+    """
+    library = library_settings()
+    from_preset = f"preset {preset}"
+    if sources["floor_on"] == from_preset and values["target"] != "bound":
+        values["floor_on"], sources["floor_on"] = library["floor_on"], "derived"
+    if sources["forward_share"] == from_preset and sources["expansion_full_share"] == "given" and values["expansion_full_share"] > 0:
+        values["forward_share"], sources["forward_share"] = library["forward_share"], "derived"
+
+
+def _uses_waypoints(method_name: Any) -> bool:
+    """Whether a method learns from the waypoint reward (an unknown name: False; TrainConfig refuses it)."""
+    from wayex.errors import WayexError
+    from wayex.methods import get_method
+
+    try:
+        return get_method(method_name).uses_waypoints
+    except (WayexError, TypeError):
+        return False
 
 
 def resolve_config(**given: Any) -> TrainConfig:
