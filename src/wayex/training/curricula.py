@@ -217,7 +217,7 @@ def _demo_starts(config: TrainConfig, demo: Demonstration, env: Any) -> DemoStar
         raise ConfigError(f"--demo-starts: {config.task!r} cannot restore a simulator state (the Meta-World, Fetch and robosuite tasks can)")
     if demo.simulator_states is None:
         raise DemoError(
-            f"--demo-starts {starts.probability:g} (given, or the task's own: `wayex tasks`) needs the demo's "
+            f"--demo-starts {starts.probability:g} (given, the wayex preset's recipe, or the task's own: `wayex tasks`) needs the demo's "
             f"simulator states, and this demo (source {demo.source!r}) has none: record one with "
             f"`wayex demo record {config.task}`, leave --demo out to record it, or give --demo-starts 0 to train without it"
         )
