@@ -58,9 +58,11 @@ def test_pool_episodes_train_are_left_out_of_expansion_saved_and_resumed(tmp_pat
     assert json.loads((out / FORWARD_FILE).read_text())["pool"]["episodes"] > state["pool"]["episodes"]
 
 
-def test_the_forward_curriculum_is_refused_beside_a_fixed_full_share_and_off_by_default():
-    assert resolve_config().forward is None and resolve_config(preset="paper").forward is None
+def test_the_forward_curriculum_is_refused_beside_a_fixed_full_share_and_the_wayex_presets_for_wayex_alone():
+    assert resolve_config().forward.share == 0.8
+    assert resolve_config(preset="paper").forward is None and resolve_config(method="sac-sparse").forward is None
+    assert resolve_config(expansion_full_share=0.5).forward is None  # the preset's gives way to the share given
     with pytest.raises(ConfigError, match="give one"):
         resolve_config(forward_share=0.5, expansion_full_share=0.5)
     with pytest.raises(ConfigError, match="turn it on with --forward-share"):
-        resolve_config(forward_pool=20)
+        resolve_config(forward_share=0, forward_pool=20)

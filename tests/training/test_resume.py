@@ -187,7 +187,8 @@ def test_a_run_killed_before_its_first_checkpoint_starts_again_in_its_folder(tmp
     assert find_checkpoint(out) is None
     # the run's own demo is the one it starts again with (not one recorded anew from config.demo)
     demo = load_demos(out / "demo.npz")[0]
-    shorter = dataclasses.replace(demo, states=demo.states[:-5], actions=None, observations=None, simulator_states=None)
+    shorter = dataclasses.replace(demo, states=demo.states[:-5], actions=None, observations=None,
+                                  simulator_states=demo.simulator_states[:-5])
     save_demos(out / "demo.npz", [shorter])
     result = resume_run(out)
     assert result.resumed_from_step is None and not result.already_finished

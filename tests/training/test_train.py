@@ -35,15 +35,16 @@ def test_run_folder_has_every_output(wayex_run):
     assert set(rows[0]) == {"timesteps", "success_demo", "success_sigma", "success_full", "mean_return", "sigma", "best_waypoint",
                             "eval_best_waypoint", "eval_mean_best_waypoint", "wall_time", "demo_start", "forward_share",
                             "forward_solved"}
-    assert {row["demo_start"] for row in rows} == {""}  # no --demo-starts
-    assert {row["forward_share"] for row in rows} == {row["forward_solved"] for row in rows} == {""}  # no --forward-share
+    assert all(int(row["demo_start"]) >= 0 for row in rows)  # the wayex preset's curricula
+    assert all(0.0 <= float(row["forward_share"]) <= 0.8 and 0.0 <= float(row["forward_solved"]) <= 1.0 for row in rows)
     assert all(float(row["success_full"]) in (0.0, 1.0) for row in rows)  # one full-distribution episode each
     for row in rows:  # an episode starts at the demo's start, in waypoint 0's box
         assert int(row["eval_best_waypoint"]) >= 0 and 0 <= float(row["eval_mean_best_waypoint"]) <= int(row["eval_best_waypoint"])
     summary = json.loads((wayex_run.run_dir / "summary.json").read_text())
     assert summary["final_eval_best_waypoint"] == int(rows[-1]["eval_best_waypoint"])
     config = yaml.safe_load((wayex_run.run_dir / "config.yaml").read_text())
-    assert config["schema_version"] == 2 and config["target"]["kind"] == "bound"
+    assert config["schema_version"] == 2 and config["target"]["kind"] == "bound" and config["target"]["floor_on"] == "advance"
+    assert config["demo_starts"]["probability"] == 0.5 and config["forward"]["share"] == 0.8
     assert config["agent"]["batch_size"] == 32 and config["agent"]["net_arch"] == [32, 32]
 
 
