@@ -41,17 +41,17 @@ def test_unknown_method_and_wrong_algo_or_demo_count_are_refused_with_the_fix():
 @pytest.mark.parametrize(
     ("kwargs", "name"),
     [
-        (dict(), "door-open__wayex-bound-advance-ds0.5-fc0.8__s0"),  # the wayex preset's recipe
+        (dict(), "door-open__wayex-bound-ds0.5-fc0.8__s0"),  # the wayex preset's recipe
         (dict(floor_on="every", demo_starts=0, forward_share=0), "door-open__wayex-bound__s0"),  # the library's bare defaults
         (dict(target="reward", algo="tqc", seed=3), "door-open__wayex-reward-tqc-ds0.5-fc0.8__s3"),
-        (dict(algo="crossq"), "door-open__wayex-bound-advance-crossq-ds0.5-fc0.8__s0"),
+        (dict(algo="crossq"), "door-open__wayex-bound-crossq-ds0.5-fc0.8__s0"),
         (dict(method="sac-mcac", demos=1), "door-open__sac-mcac-d1__s0"),
         (dict(method="her", seed=1), "door-open__her__s1"),
         (dict(method="sac-sparse", demo_starts=0.25), "door-open__sac-sparse-ds0.25__s0"),
-        (dict(expansion_full_share=0.5), "door-open__wayex-bound-advance-ds0.5-fs0.5__s0"),
+        (dict(expansion_full_share=0.5), "door-open__wayex-bound-ds0.5-fs0.5__s0"),
         (dict(expansion_full_share=1.0, preset="paper"), "door-open__paper-wayex-paper-fs1__s0"),
-        (dict(forward_share=0.5), "door-open__wayex-bound-advance-ds0.5-fc0.5__s0"),
-        (dict(forward_share=0), "door-open__wayex-bound-advance-ds0.5__s0"),
+        (dict(forward_share=0.5), "door-open__wayex-bound-ds0.5-fc0.5__s0"),
+        (dict(forward_share=0), "door-open__wayex-bound-ds0.5__s0"),
     ],
 )
 def test_run_names_say_method_reading_algorithm_demos_and_curricula(kwargs, name):
@@ -67,7 +67,7 @@ def test_defaults_that_depend_on_the_method_or_reading_are_resolved_into_the_con
 
 
 def test_floor_on_advance_needs_a_floor_and_a_known_value():
-    assert resolve_config().target.floor_on == "advance" and resolve_config(floor_on="every").target.floor_on == "every"
+    assert resolve_config().target.floor_on == "every" and resolve_config(floor_on="advance").target.floor_on == "advance"
     assert resolve_config(preset="paper").target.floor_on == "every"
     for target in ("reward", "paper"):
         with pytest.raises(ConfigError, match="use the target bound"):
@@ -81,16 +81,26 @@ def test_floor_on_advance_needs_a_floor_and_a_known_value():
 def test_the_wayex_presets_recipe_is_for_wayex_and_gives_way_where_an_option_given_excludes_it():
     recipe = resolve_settings()
     assert recipe.config.demo_starts.probability == 0.5 and recipe.config.forward.share == 0.8
-    assert {recipe.sources[name] for name in ("demo_starts", "forward_share", "floor_on")} == {"preset wayex"}
+    assert {recipe.sources[name] for name in ("demo_starts", "forward_share")} == {"preset wayex"}
+    assert recipe.config.target.floor_on == "every" and recipe.sources["floor_on"] == "default"
     for method in ("sac-sparse", "sac-mcac", "awac", "her"):  # a baseline stays the paper's
         config = resolve_config(method=method)
         assert config.demo_starts is None and config.forward is None and config.target.floor_on == "every"
-    reward = resolve_settings(target="reward")  # no floor to gate: the floor on every transition
-    assert reward.config.target.floor_on == "every" and reward.sources["floor_on"] == "derived"
     full_share = resolve_settings(expansion_full_share=0.5)  # the given share places from the full distribution instead
     assert full_share.config.forward is None and full_share.sources["forward_share"] == "derived"
     with pytest.raises(ConfigError, match="both place"):  # given both: refused
         resolve_config(expansion_full_share=0.5, forward_share=0.8)
+
+
+def test_rs_doors_floor_on_advances_is_its_own_and_gives_way_where_there_is_no_floor():
+    door = resolve_settings(task="rs-door")
+    assert door.config.target.floor_on == "advance" and door.sources["floor_on"] == "task rs-door"
+    assert door.config.run_name == "rs-door__wayex-bound-advance-ds0.5-fc0.8__s0"
+    for given in ({"method": "sac-sparse"}, {"target": "reward"}, {"task_defaults": False}):
+        assert resolve_config(task="rs-door", **given).target.floor_on == "every"
+    for given in ({"method": "sac-sparse"}, {"target": "reward"}):  # no floor to gate: the floor on every transition
+        assert resolve_settings(task="rs-door", **given).sources["floor_on"] == "derived"
+    assert resolve_config(task="rs-door", floor_on="every").target.floor_on == "every"  # given wins
 
 
 def test_entropy_options_are_refused_where_there_is_no_entropy_term():

@@ -119,9 +119,9 @@ def test_the_report_tabulates_final_success_steps_to_80_and_iqm(grid):
 def test_the_iqm_matrix_keeps_the_tasks_every_method_ran(tmp_path):
     make_run(tmp_path, "door-open", "wayex", 0, [(0, 0.0), (10, 1.0)])
     make_run(tmp_path, "door-open", "sac-sparse", 0, [(0, 0.0), (10, 0.0)])
-    make_run(tmp_path, "rs-door", "wayex", 0, [(0, 0.0), (10, 1.0)])
+    make_run(tmp_path, "pick-and-place", "wayex", 0, [(0, 0.0), (10, 1.0)])
     matrices, tasks = score_matrices(collect_runs(tmp_path))
-    assert tasks == ["door-open"] and matrices["wayex-bound-advance-ds0.5-fc0.8"].shape == (1, 1)
+    assert tasks == ["door-open"] and matrices["wayex-bound-ds0.5-fc0.8"].shape == (1, 1)
 
 
 def test_the_bootstrap_resamples_runs_within_each_task():
@@ -263,7 +263,7 @@ def test_a_mean_over_seeds_of_unequal_length_is_dotted_where_it_has_fewer_seeds_
     assert [drawn(line) for line in dotted] == [[50, 100]]  # seed 0 alone, joined to the solid part
     assert [drawn(line) for line in ticks] == [[50]]  # where the full set ends
     [label] = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert label == "WayEx (wayex-bound-advance-ds0.5-fc0.8), n=2 to 50 steps\n(dotted: fewer seeds)"
+    assert label == "WayEx (wayex-bound-ds0.5-fc0.8), n=2 to 50 steps\n(dotted: fewer seeds)"
     [curve] = curves(collect_runs(root))
     assert curve.unequal and curve.all_seeds == (0.0, 50.0)
     plt.close(figure)
@@ -281,7 +281,7 @@ def test_seeds_of_equal_length_draw_one_solid_line_without_a_warning(grid, tmp_p
 def test_the_report_marks_seeds_whose_final_success_is_at_different_steps(tmp_path):
     with pytest.warns(UnequalSeedsWarning):
         report = write_report(_unequal(tmp_path), reps=50).read_text()
-    assert "| door-open | WayEx (wayex-bound-advance-ds0.5-fc0.8) | 2 (1 unfinished; unequal: last at 50 to 100 steps) |" in report
+    assert "| door-open | WayEx (wayex-bound-ds0.5-fc0.8) | 2 (1 unfinished; unequal: last at 50 to 100 steps) |" in report
     assert "mix seeds at different budgets" in report
 
 

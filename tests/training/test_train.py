@@ -43,7 +43,7 @@ def test_run_folder_has_every_output(wayex_run):
     summary = json.loads((wayex_run.run_dir / "summary.json").read_text())
     assert summary["final_eval_best_waypoint"] == int(rows[-1]["eval_best_waypoint"])
     config = yaml.safe_load((wayex_run.run_dir / "config.yaml").read_text())
-    assert config["schema_version"] == 2 and config["target"]["kind"] == "bound" and config["target"]["floor_on"] == "advance"
+    assert config["schema_version"] == 2 and config["target"]["kind"] == "bound" and config["target"]["floor_on"] == "every"
     assert config["demo_starts"]["probability"] == 0.5 and config["forward"]["share"] == 0.8
     assert config["agent"]["batch_size"] == 32 and config["agent"]["net_arch"] == [32, 32]
 
@@ -275,7 +275,7 @@ def test_assembly_starts_half_its_training_episodes_from_demo_states():
     for method in ("wayex", "sac-sparse"):  # the start distribution is the same for every method
         config = resolve_config(task="assembly", method=method)
         assert (config.demo_starts.probability, config.steps) == (0.5, 150_000)
-    assert resolve_config(task="assembly").run_name == "assembly__wayex-bound-advance-ds0.5-fc0.8__s0"
+    assert resolve_config(task="assembly").run_name == "assembly__wayex-bound-ds0.5-fc0.8__s0"
     assert resolve_config(task="assembly", method="sac-sparse", task_defaults=False).demo_starts is None
 
 

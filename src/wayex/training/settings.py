@@ -283,16 +283,18 @@ def resolve_settings(*, library: Mapping[str, Any] | None = None, **given: Any) 
 
 
 def _give_way(values: dict[str, Any], sources: dict[str, str], preset: str) -> None:
-    """A preset's value that a given one makes meaningless or contradicts goes back to the library's.
+    """A preset's or a task's value that a given one makes meaningless or contradicts goes back to the library's.
 
-    The floor on advances gates the ``bound`` target's floor (another ``--target`` has none to
-    gate), and a given ``--expansion-full-share`` places episodes from the full distribution as the
-    forward curriculum would: the preset's ``floor_on`` and ``forward_share`` give way to them,
-    where the same values given by the user are refused (:mod:`wayex.training.config_checks`).
+    The floor on advances gates the ``bound`` target's floor (another ``--target``, and a baseline,
+    has none to gate), and a given ``--expansion-full-share`` places episodes from the full
+    distribution as the forward curriculum would: a ``floor_on`` or ``forward_share`` not given
+    gives way to them, where the same values given by the user are refused
+    (:mod:`wayex.training.config_checks`).
     """
     library = library_settings()
     from_preset = f"preset {preset}"
-    if sources["floor_on"] == from_preset and values["target"] != "bound":
+    no_floor = values["target"] != "bound" or not _uses_waypoints(values["method"])
+    if sources["floor_on"] != "given" and values["floor_on"] != library["floor_on"] and no_floor:
         values["floor_on"], sources["floor_on"] = library["floor_on"], "derived"
     if sources["forward_share"] == from_preset and sources["expansion_full_share"] == "given" and values["expansion_full_share"] > 0:
         values["forward_share"], sources["forward_share"] = library["forward_share"], "derived"
