@@ -494,10 +494,10 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
     return rows
 
 
-RECIPE = "--demo-starts 0.5 --forward-share 0.8"
+RECIPE = "--demo-starts 0.5 --forward-share 0.8 --floor-on advance"
 """The recipe's options as its runs gave them (the ``wayex`` preset's for WayEx since it took them over)."""
 
-RECIPE_TASK_OPTIONS = {"rs-door": "--floor-on advance"}
+RECIPE_TASK_OPTIONS = {"door-open": "--floor-on every"}
 """The options a task's own settings add to the recipe (``TaskSpec.train_defaults``), as its runs gave them."""
 
 HEADLINE_BARS = {"door-open": 0.8, "pick-and-place": 0.6, "rs-lift": 0.6, "rs-door": 0.6, "assembly": 0.5,
@@ -507,7 +507,8 @@ steps on door-open, pick-and-place, rs-lift and rs-door; assembly and peg-insert
 
 HEADLINE_BUDGET = 200_000
 
-HEADLINE_CONTROLS = {"door-open": ("SAC (S) + the curricula", "door_open_sac_sparse_ds05fc08_s{}")}
+HEADLINE_CONTROLS = {"door-open": ("SAC (S) + the curricula", "door_open_sac_sparse_ds05fc08_s{}"),
+                     "rs-door": ("SAC (S) + the curricula", "rs_door_sac_sparse_ds05fc08_s{}")}
 """Per task: a control on the same demos and curricula, and its folders' pattern."""
 
 HEADLINE_HEADER = ["task", "bar, full distribution", "seeds run", "seeds at the bar within 200k", "steps to the bar, full distribution",
@@ -516,9 +517,10 @@ HEADLINE_HEADER = ["task", "bar, full distribution", "seeds run", "seeds at the 
 
 
 def recipe_folder(task: str) -> str:
-    """The folders' pattern of a task's recipe runs (``{}``: the seed): ``_advance`` where the task's
-    own settings put the floor on advances only (:data:`RECIPE_TASK_OPTIONS`)."""
-    floor = "_advance" if "--floor-on advance" in RECIPE_TASK_OPTIONS.get(task, "") else ""
+    """The folders' pattern of a task's recipe runs (``{}``: the seed): ``_advance`` (the recipe's
+    floor on advances only) but where the task's own settings put the floor on every transition
+    (:data:`RECIPE_TASK_OPTIONS`)."""
+    floor = "" if "--floor-on every" in RECIPE_TASK_OPTIONS.get(task, "") else "_advance"
     return task.replace("-", "_") + f"_ds05fc08{floor}_s{{}}"
 
 
