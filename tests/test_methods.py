@@ -67,8 +67,8 @@ def test_defaults_that_depend_on_the_method_or_reading_are_resolved_into_the_con
 
 
 def test_floor_on_advance_needs_a_floor_and_a_known_value():
-    assert resolve_config().target.floor_on == "every" and resolve_config(floor_on="advance").target.floor_on == "advance"
-    assert resolve_config(preset="paper").target.floor_on == "every"
+    assert resolve_config(task="rs-door").target.floor_on == "advance" and resolve_config(floor_on="advance").target.floor_on == "advance"
+    assert resolve_config(preset="paper", task="rs-door").target.floor_on == "every"
     for target in ("reward", "paper"):
         with pytest.raises(ConfigError, match="use the target bound"):
             resolve_config(target=target, floor_on="advance")
@@ -79,28 +79,28 @@ def test_floor_on_advance_needs_a_floor_and_a_known_value():
 
 
 def test_the_wayex_presets_recipe_is_for_wayex_and_gives_way_where_an_option_given_excludes_it():
-    recipe = resolve_settings()
+    recipe = resolve_settings(task="pick-and-place")
     assert recipe.config.demo_starts.probability == 0.5 and recipe.config.forward.share == 0.8
-    assert {recipe.sources[name] for name in ("demo_starts", "forward_share")} == {"preset wayex"}
-    assert recipe.config.target.floor_on == "every" and recipe.sources["floor_on"] == "default"
+    assert recipe.config.target.floor_on == "advance"
+    assert {recipe.sources[name] for name in ("demo_starts", "forward_share", "floor_on")} == {"preset wayex"}
     for method in ("sac-sparse", "sac-mcac", "awac", "her"):  # a baseline stays the paper's
-        config = resolve_config(method=method)
+        config = resolve_config(task="pick-and-place", method=method)
         assert config.demo_starts is None and config.forward is None and config.target.floor_on == "every"
+    reward = resolve_settings(task="pick-and-place", target="reward")  # no floor to gate: the floor on every transition
+    assert reward.config.target.floor_on == "every" and reward.sources["floor_on"] == "derived"
     full_share = resolve_settings(expansion_full_share=0.5)  # the given share places from the full distribution instead
     assert full_share.config.forward is None and full_share.sources["forward_share"] == "derived"
     with pytest.raises(ConfigError, match="both place"):  # given both: refused
         resolve_config(expansion_full_share=0.5, forward_share=0.8)
 
 
-def test_rs_doors_floor_on_advances_is_its_own_and_gives_way_where_there_is_no_floor():
-    door = resolve_settings(task="rs-door")
-    assert door.config.target.floor_on == "advance" and door.sources["floor_on"] == "task rs-door"
-    assert door.config.run_name == "rs-door__wayex-bound-advance-ds0.5-fc0.8__s0"
-    for given in ({"method": "sac-sparse"}, {"target": "reward"}, {"task_defaults": False}):
-        assert resolve_config(task="rs-door", **given).target.floor_on == "every"
-    for given in ({"method": "sac-sparse"}, {"target": "reward"}):  # no floor to gate: the floor on every transition
-        assert resolve_settings(task="rs-door", **given).sources["floor_on"] == "derived"
-    assert resolve_config(task="rs-door", floor_on="every").target.floor_on == "every"  # given wins
+def test_door_opens_floor_on_every_transition_is_its_own():
+    door = resolve_settings(task="door-open")
+    assert door.config.target.floor_on == "every" and door.sources["floor_on"] == "task door-open"
+    assert door.config.run_name == "door-open__wayex-bound-ds0.5-fc0.8__s0"
+    assert resolve_config(task="door-open", task_defaults=False).target.floor_on == "advance"  # the preset's
+    assert resolve_config(task="door-open", floor_on="advance").target.floor_on == "advance"  # given wins
+    assert resolve_config(task="rs-door").run_name == "rs-door__wayex-bound-advance-ds0.5-fc0.8__s0"
 
 
 def test_entropy_options_are_refused_where_there_is_no_entropy_term():

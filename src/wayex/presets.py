@@ -14,8 +14,9 @@ threshold, SAC's constants) it takes the library's reading of the paper's text (
 threshold of 5 cm) or stable-baselines3's SAC default (tau 0.005, 100 random steps), never a
 value tuned on a task. ``wayex`` is the project's recipe: the library's defaults, which go beyond
 the paper wherever a measurement said so (docs/design.md), for WayEx RFCL's two curricula (demo
-starts and the forward curriculum, :data:`WAYEX_SETTINGS`), and the task's own settings. The
-baselines take the library's defaults under it: they stay the paper's baselines.
+starts and the forward curriculum) and the waypoint floor on advances only
+(:data:`WAYEX_SETTINGS`), and the task's own settings. The baselines take the library's defaults
+under it: they stay the paper's baselines.
 """
 
 from __future__ import annotations
@@ -97,13 +98,14 @@ PAPER_SETTINGS: dict[str, Any] = {
 WAYEX_SETTINGS: dict[str, Any] = {
     "demo_starts": 0.5,                   # RFCL's reverse curriculum from the demo's states
     "forward_share": 0.8,                 # RFCL's forward curriculum over the task's placements
+    "floor_on": "advance",                # the waypoint floor only on a transition into a new box
 }
 """The project's recipe for WayEx over the library's defaults (docs/design.md, "The recipe"; the
-measurements: docs/results.md): RFCL's two curricula."""
+measurements: docs/results.md): RFCL's two curricula and the floor on advances only."""
 
 PRESETS: dict[str, Preset] = {
-    "wayex": Preset(name="wayex", description="the project's recipe: the library's defaults, for WayEx RFCL's two curricula, "
-                    "and the task's own settings", waypoint_settings=WAYEX_SETTINGS),
+    "wayex": Preset(name="wayex", description="the project's recipe: the library's defaults, for WayEx RFCL's two curricula "
+                    "and the floor on advances, and the task's own settings", waypoint_settings=WAYEX_SETTINGS),
     "paper": Preset(name="paper", description="the paper's method exactly as written (Eq. 2-4, Alg. 1, batch 2048)",
                     settings=PAPER_SETTINGS),
 }

@@ -117,11 +117,11 @@ def test_the_report_tabulates_final_success_steps_to_80_and_iqm(grid):
 
 
 def test_the_iqm_matrix_keeps_the_tasks_every_method_ran(tmp_path):
-    make_run(tmp_path, "door-open", "wayex", 0, [(0, 0.0), (10, 1.0)])
+    make_run(tmp_path, "door-open", "wayex", 0, [(0, 0.0), (10, 1.0)], label="ours")
     make_run(tmp_path, "door-open", "sac-sparse", 0, [(0, 0.0), (10, 0.0)])
-    make_run(tmp_path, "pick-and-place", "wayex", 0, [(0, 0.0), (10, 1.0)])
+    make_run(tmp_path, "rs-door", "wayex", 0, [(0, 0.0), (10, 1.0)], label="ours")
     matrices, tasks = score_matrices(collect_runs(tmp_path))
-    assert tasks == ["door-open"] and matrices["wayex-bound-ds0.5-fc0.8"].shape == (1, 1)
+    assert tasks == ["door-open"] and matrices["ours"].shape == (1, 1)
 
 
 def test_the_bootstrap_resamples_runs_within_each_task():

@@ -40,7 +40,7 @@ def test_a_crashing_cell_fails_alone_and_the_cells_beside_it_finish(tmp_path):
     seen: list[str] = []
     outcomes = local.run_local(cells, workers=2, runner=crash_sac_sparse, on_outcome=lambda o: seen.append(o.name))
     status = {o.name: o.status for o in outcomes}
-    assert status == {"door-open__wayex-bound-ds0.5-fc0.8__s0": "trained", "door-open__sac-sparse__s0": "failed",
+    assert status == {"door-open__wayex-bound-advance-ds0.5-fc0.8__s0": "trained", "door-open__sac-sparse__s0": "failed",
                       "door-open__sac-dense__s0": "trained"}
     failed = outcomes[1]
     assert f"died {local.MAX_WORKER_DEATHS} times" in failed.error and "exit code 3" in failed.error

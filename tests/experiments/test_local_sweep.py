@@ -45,15 +45,15 @@ def _summary(root):
 def test_a_local_sweep_runs_every_cell_and_reports_the_failed_one(swept):
     root, outcomes = swept
     status = {o.name: o.status for o in outcomes}
-    assert status == {"door-open__wayex-bound-ds0.5-fc0.8__s0": "trained", "door-open__sac-sparse__s0": "trained",
+    assert status == {"door-open__wayex-bound-advance-ds0.5-fc0.8__s0": "trained", "door-open__sac-sparse__s0": "trained",
                       "door-open__her__s0": "failed"}
     failed = next(o for o in outcomes if o.status == "failed")
     assert "--learning-starts must exceed the episode length" in failed.error
     assert "Traceback" in (root / "logs" / "door-open__her__s0.log").read_text()
     rows = _summary(root)
     steps = {(r["cell"], r["timesteps"]) for r in rows if r["status"] == "trained"}
-    assert steps == {(cell, str(t)) for cell in ("door-open__wayex-bound-ds0.5-fc0.8__s0", "door-open__sac-sparse__s0") for t in (0, 200, 400)}
-    assert [r["epoch"] for r in rows if r["cell"] == "door-open__wayex-bound-ds0.5-fc0.8__s0"] == ["0.0", "0.005", "0.01"]
+    assert steps == {(cell, str(t)) for cell in ("door-open__wayex-bound-advance-ds0.5-fc0.8__s0", "door-open__sac-sparse__s0") for t in (0, 200, 400)}
+    assert [r["epoch"] for r in rows if r["cell"] == "door-open__wayex-bound-advance-ds0.5-fc0.8__s0"] == ["0.0", "0.005", "0.01"]
     her = [r for r in rows if r["cell"] == "door-open__her__s0"]
     assert len(her) == 1 and her[0]["timesteps"] == "" and "learning-starts" in her[0]["error"]
     assert json.loads((root / CELLS_FILE).read_text())["cells"][0]["status"] == "trained"
@@ -65,7 +65,7 @@ def test_plot_and_report_of_the_sweep(swept, tmp_path):
     assert (tmp_path / "fig.png").stat().st_size > 10_000
     assert main(["report", str(root)]) == 0
     report = (root / "report.md").read_text()
-    assert "| door-open | WayEx (wayex-bound-ds0.5-fc0.8) | 1 | 0.00 ± 0.00 | - | 0/1 |" in report
+    assert "| door-open | WayEx (wayex-bound-advance-ds0.5-fc0.8) | 1 | 0.00 ± 0.00 | - | 0/1 |" in report
     assert "IQM" in report and "door-open__her__s0 | failed" in report
     assert (root / "success_steps.png").is_file() and (root / "success_epochs.png").is_file()
 
@@ -80,7 +80,7 @@ def test_rerunning_skips_finished_cells_resumes_unfinished_ones_and_refuses_chan
     (killed / "evaluations.csv").write_text("".join(evaluations[:2]))
     spec = parse_sweep({**SWEEP, "methods": ["wayex", "sac-sparse"]})
     status = {o.name: o.status for o in run_sweep(spec, root=copy, workers=1)}
-    assert status == {"door-open__wayex-bound-ds0.5-fc0.8__s0": "skipped", "door-open__sac-sparse__s0": "resumed"}
+    assert status == {"door-open__wayex-bound-advance-ds0.5-fc0.8__s0": "skipped", "door-open__sac-sparse__s0": "resumed"}
     assert json.loads((copy / "door-open__sac-sparse__s0" / "summary.json").read_text())["timesteps"] == 400
 
     changed = parse_sweep({**SWEEP, "methods": ["wayex"], "overrides": {**TINY, "eval_episodes": 2}})
@@ -99,7 +99,7 @@ def test_ctrl_c_checkpoints_the_running_cells_and_the_next_sweep_resumes_them_fr
     sweep = {**SWEEP, "name": "ctrl-c", "steps": 600, "methods": ["wayex", "sac-sparse"]}
     (tmp_path / "s.yaml").write_text(yaml.safe_dump(sweep))
     root = tmp_path / "root"
-    wayex_cell = root / "door-open__wayex-bound-ds0.5-fc0.8__s0"
+    wayex_cell = root / "door-open__wayex-bound-advance-ds0.5-fc0.8__s0"
     # its own session: the Ctrl-C goes to the sweep and its cells' processes, as a terminal's does
     process = subprocess.Popen(
         [sys.executable, "-m", "wayex", "sweep", str(tmp_path / "s.yaml"), "--root", str(root), "--workers", "2"],

@@ -23,7 +23,7 @@ def test_a_ray_sweep_runs_two_cells_and_skips_them_the_second_time(tmp_path):
                         "steps": 200, "overrides": TINY})
     outcomes = run_sweep(spec, root=tmp_path, engine="ray", workers=2)
     assert [(o.name, o.status, o.timesteps) for o in outcomes] == [
-        ("door-open__wayex-bound-ds0.5-fc0.8__s0", "trained", 200), ("door-open__sac-sparse__s0", "trained", 200)]
+        ("door-open__wayex-bound-advance-ds0.5-fc0.8__s0", "trained", 200), ("door-open__sac-sparse__s0", "trained", 200)]
     assert not ray.is_initialized()  # the local Ray started for the sweep is stopped again
     with open(tmp_path / SUMMARY_FILE, newline="") as handle:
         assert len(list(csv.DictReader(handle))) == 4  # 2 cells x evaluations at 0 and 200

@@ -22,7 +22,7 @@ def test_cells_are_named_deterministically_and_carry_their_settings(tmp_path):
                         "demos": 100, "overrides": {"eval_freq": 500}})
     cells = spec.cells(tmp_path)
     assert [c.name for c in cells] == [
-        "door-open__wayex-bound-ds0.5-fc0.8__s0", "door-open__wayex-bound-ds0.5-fc0.8__s1", "door-open__sac-rb-d100__s0", "door-open__sac-rb-d100__s1",
+        "door-open__wayex-bound-advance-ds0.5-fc0.8__s0", "door-open__wayex-bound-advance-ds0.5-fc0.8__s1", "door-open__sac-rb-d100__s0", "door-open__sac-rb-d100__s1",
     ]
     assert [c.name for c in spec.cells(tmp_path)] == [c.name for c in cells]
     rb = cells[2].config
@@ -39,7 +39,7 @@ def test_what_a_sweep_names_beats_a_tasks_own_settings(tmp_path):
     assert (wayex.steps, wayex.demo_starts.probability) == (100_000, 0.5)  # assembly's own 150k steps do not replace the sweep's
     assert (sparse.steps, sparse.demo_starts) == (100_000, None)
     # labels name the method as the sweep gives it, as on a task without its own --demo-starts
-    assert [cell.label for cell in cells] == ["wayex-bound-ds0.5-fc0.8", "sac-sparse"]
+    assert [cell.label for cell in cells] == ["wayex-bound-advance-ds0.5-fc0.8", "sac-sparse"]
     # an option that needs the task's --demo-starts to stand: the cell is made, under the run's own tag
     needs = parse_sweep({**BASE, "tasks": ["assembly"], "seeds": [0],
                          "methods": [{"method": "sac-sparse", "demo_start_target_entropy": -4.0}]})
@@ -65,7 +65,7 @@ def test_a_method_can_run_on_some_tasks_only():
     spec = parse_sweep({**BASE, "tasks": ["door-open", "pick-and-place"], "seeds": [0],
                         "methods": ["wayex", {"method": "her", "tasks": ["pick-and-place"]}]})
     assert [c.name for c in spec.cells(Path("."))] == [
-        "door-open__wayex-bound-ds0.5-fc0.8__s0", "pick-and-place__wayex-bound-ds0.5-fc0.8__s0", "pick-and-place__her__s0"]
+        "door-open__wayex-bound-advance-ds0.5-fc0.8__s0", "pick-and-place__wayex-bound-advance-ds0.5-fc0.8__s0", "pick-and-place__her__s0"]
 
 
 @pytest.mark.parametrize(("change", "message"), [
@@ -191,4 +191,4 @@ def test_the_three_paper_sweeps_are_bundled():
     assert {"fig4_no_action_methods", "fig5_one_demo", "fig6_hundred_demos"} <= names
     fig6 = load_sweep(SWEEPS / "fig6_hundred_demos.yaml")
     demos = {c.label: c.config.demo.count for c in fig6.cells(Path("."))}
-    assert demos["wayex-bound-ds0.5-fc0.8"] == 1 and all(n == 100 for label, n in demos.items() if label != "wayex-bound-ds0.5-fc0.8")
+    assert demos["wayex-bound-advance-ds0.5-fc0.8"] == 1 and all(n == 100 for label, n in demos.items() if label != "wayex-bound-advance-ds0.5-fc0.8")

@@ -275,7 +275,7 @@ def test_assembly_starts_half_its_training_episodes_from_demo_states():
     for method in ("wayex", "sac-sparse"):  # the start distribution is the same for every method
         config = resolve_config(task="assembly", method=method)
         assert (config.demo_starts.probability, config.steps) == (0.5, 150_000)
-    assert resolve_config(task="assembly").run_name == "assembly__wayex-bound-ds0.5-fc0.8__s0"
+    assert resolve_config(task="assembly").run_name == "assembly__wayex-bound-advance-ds0.5-fc0.8__s0"
     assert resolve_config(task="assembly", method="sac-sparse", task_defaults=False).demo_starts is None
 
 

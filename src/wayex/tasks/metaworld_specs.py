@@ -102,6 +102,12 @@ def door_open_spec() -> TaskSpec:
         # open gripper, succeeds yet is proximal on 7 % of its steps; at 0.02, 67 % (docs/design.md).
         feature_scale=(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.02),
         placement_names=("door_x", "door_y", "door_z"),
+        # measured with the wayex preset's curricula (docs/design.md, "The recipe"; docs/results.md,
+        # "The full distribution (door-open)"): with the floor on every transition 0.8 of the full
+        # distribution at 65k and 80k on seeds 0 and 1; on advances only, the recipe's, neither
+        # seed reached it in 100k (best 0.45 and 0.75). The tasks with shorter demos went the
+        # other way (door-open's is 76-101 states, theirs 21-39)
+        train_defaults={"floor_on": "every"},
         description="Meta-World v3 door-open-v3: open a door with a revolving joint",
         # Meta-World's observation: hand, gripper, object pose(s) and the previous frame (0:36), goal (36:39)
         goal_layout=DOOR_GOAL_LAYOUT,

@@ -234,12 +234,6 @@ def rs_door_spec() -> TaskSpec:
         # opening (0-0.08 m) weighs 0.25: at most 0.02, under the 0.05 initial threshold
         feature_scale=(1.0, 1.0, 1.0, HINGE_TO_HANDLE, 0.25),
         placement_names=("door_x", "door_y", "door_yaw"),
-        # measured with the wayex preset's curricula (docs/design.md, "The recipe"; docs/results.md,
-        # "rs-door on the full distribution"): with the floor on every transition seeds 0-2 peaked
-        # at 0.20-0.55 of the full distribution and fell; on advances only, 0.8 at 15k and 20k on
-        # seeds 0 and 1, held at 0.95-1.0 to 40k. door-open, whose demo is twice as long, went the
-        # other way, so the recipe keeps the floor on every transition and this task sets it
-        train_defaults={"floor_on": "advance"},
         description="robosuite 1.5 Door (no latch), Panda, OSC_POSE: pull the door open by 0.3 rad",
         goal_layout=GoalLayout(
             observation=slice(0, DOOR_GOAL.start), achieved_goal=HINGE, desired_goal=DOOR_GOAL,
