@@ -64,9 +64,8 @@ def add_setting_options(parser: argparse.ArgumentParser, *, skip: set[str] = fro
     :param parser: where to add them.
     :param skip: settings handled elsewhere (positional arguments, ...).
     """
-    from wayex.training.settings import SETTINGS, library_settings, option, part_of, setting_docs, setting_types
-
     from wayex.presets import get_preset
+    from wayex.training.settings import SETTINGS, library_settings, option, part_of, setting_docs, setting_types
 
     hints, docs, defaults = setting_types(), setting_docs(), library_settings()
     recipe = get_preset("wayex").waypoint_settings
