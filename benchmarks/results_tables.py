@@ -497,9 +497,6 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
 RECIPE = "--demo-starts 0.5 --forward-share 0.8 --floor-on advance"
 """The recipe's options as its runs gave them (the ``wayex`` preset's for WayEx since it took them over)."""
 
-RECIPE_TASK_OPTIONS = {"door-open": "--floor-on every"}
-"""The options a task's own settings add to the recipe (``TaskSpec.train_defaults``), as its runs gave them."""
-
 HEADLINE_BARS = {"door-open": 0.8, "pick-and-place": 0.6, "rs-lift": 0.6, "rs-door": 0.6, "assembly": 0.5,
                  "peg-insert-side": 0.5}
 """Each task's bar on the full distribution, from the issue that asked for one recipe (within 200k
@@ -517,10 +514,12 @@ HEADLINE_HEADER = ["task", "bar, full distribution", "seeds run", "seeds at the 
 
 
 def recipe_folder(task: str) -> str:
-    """The folders' pattern of a task's recipe runs (``{}``: the seed): ``_advance`` (the recipe's
-    floor on advances only) but where the task's own settings put the floor on every transition
-    (:data:`RECIPE_TASK_OPTIONS`)."""
-    floor = "" if "--floor-on every" in RECIPE_TASK_OPTIONS.get(task, "") else "_advance"
+    """The folders' pattern of a task's recipe runs (``{}``: the seed): ``_advance`` where
+    ``wayex train TASK`` pays the floor on advances only (the recipe's), none where the task's own
+    settings keep it on every transition (door-open)."""
+    from wayex.training import resolve_config
+
+    floor = "_advance" if resolve_config(task=task).target.floor_on == "advance" else ""
     return task.replace("-", "_") + f"_ds05fc08{floor}_s{{}}"
 
 
@@ -564,8 +563,8 @@ def headline_row(task: str) -> list[str]:
 
 
 def headline_table() -> str:
-    """One row per task: the recipe (`wayex train TASK`, :data:`RECIPE` and the task's
-    :data:`RECIPE_TASK_OPTIONS` given) against its bar, seed by seed."""
+    """One row per task: the recipe (`wayex train TASK`, its options given as :data:`RECIPE`, but
+    for a task's own floor, :func:`recipe_folder`) against its bar, seed by seed."""
     lines = ["| " + " | ".join(HEADLINE_HEADER) + " |", "|" + "---|" * len(HEADLINE_HEADER)]
     lines += ["| " + " | ".join(headline_row(task)) + " |" for task in HEADLINE_BARS]
     return "\n".join(lines)
