@@ -45,6 +45,7 @@ def test_unknown_method_and_wrong_algo_or_demo_count_are_refused_with_the_fix():
         (dict(floor_on="every", demo_starts=0, forward_share=0), "door-open__wayex-bound__s0"),  # the library's bare defaults
         (dict(target="reward", algo="tqc", seed=3), "door-open__wayex-reward-tqc-ds0.5-fc0.8__s3"),
         (dict(algo="crossq"), "door-open__wayex-bound-crossq-ds0.5-fc0.8__s0"),
+        (dict(retarget=True, algo="tqc"), "door-open__wayex-bound-retarget-tqc-ds0.5-fc0.8__s0"),
         (dict(method="sac-mcac", demos=1), "door-open__sac-mcac-d1__s0"),
         (dict(method="her", seed=1), "door-open__her__s1"),
         (dict(method="sac-sparse", demo_starts=0.25), "door-open__sac-sparse-ds0.25__s0"),
@@ -64,6 +65,13 @@ def test_defaults_that_depend_on_the_method_or_reading_are_resolved_into_the_con
     assert resolve_config(target="reward", far_bootstrap=True).target.far_bootstrap is True
     assert resolve_config(method="awac").agent.learning_starts == 0 and resolve_config().agent.learning_starts == 1000
     assert resolve_config(target="reward").to_dict()["target"]["far_bootstrap"] is False  # config.yaml holds the value used
+
+
+def test_retarget_needs_waypoints_to_carry_over():
+    assert resolve_config(retarget=True).waypoint_reward_config(episode_length=10).retarget is True
+    assert resolve_config().reward.retarget is False  # the recipe scores against the demo's own states
+    with pytest.raises(ConfigError, match="--retarget .* sac-sparse has none"):
+        resolve_config(method="sac-sparse", retarget=True)
 
 
 def test_floor_on_advance_needs_a_floor_and_a_known_value():

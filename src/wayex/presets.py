@@ -78,6 +78,7 @@ PAPER_SETTINGS: dict[str, Any] = {
     "inside_value_slope": 0.0,            # Eq. 3: flat inside a box
     "inside_progress": 0.0,
     "observe_waypoints": False,           # the policy sees the env's observation only
+    "retarget": False,                    # Eq. 2: the demo's own states are the waypoints
     "expansion": True,                    # Eq. 4
     "expansion_window": 25,
     "expansion_min_success": 0.05,

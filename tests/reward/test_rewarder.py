@@ -367,3 +367,51 @@ def test_compute_scores_one_state_as_the_batched_score_does(rng, slopes):
         assert got.value == pytest.approx(expected.value, abs=1e-12)
         batched.thresholds = online.thresholds.copy()  # compute may grow them; keep both alike
     assert any(batched.score(s)[0].proximal for s in states) and not all(batched.score(s)[0].proximal for s in states)
+
+
+def test_retargeting_from_the_demo_s_own_start_keeps_the_demo(point_demo_states):
+    rewarder = make(point_demo_states, retarget=True)
+    np.testing.assert_allclose(rewarder.retargeted_waypoints(point_demo_states[0]), point_demo_states)
+
+
+def test_retargeting_stretches_a_feature_the_demo_moves_and_shifts_one_it_returns():
+    # feature 0 goes 0.4 -> 0 (moved); feature 1 goes out to 0.1 and back to 0 (returns where it started)
+    demo = np.array([[0.4, 0.0], [0.2, 0.1], [0.0, 0.0]])
+    rewarder = make(demo, retarget=True)
+    path = rewarder.retargeted_waypoints(np.array([0.8, 0.3]))
+    np.testing.assert_allclose(path[:, 0], [0.8, 0.4, 0.0])  # the goal value stays, the path stretches 2x
+    # the start's offset of 0.3 fades to 0 along the demo's path length (half of it at waypoint 1)
+    np.testing.assert_allclose(path[:, 1], [0.3, 0.1 + 0.15, 0.0])
+    rewarder.reset(start_features=np.array([0.8, 0.3]))
+    assert rewarder.compute(np.array([0.43, 0.25])).proximal  # 3 cm off waypoint 1: inside its box, widened 2x on feature 0
+    assert not rewarder.compute(np.array([0.4, 0.28])).proximal  # 3 cm off on feature 1, whose box is as it was
+
+
+def test_retargeted_states_score_what_the_demo_s_states_score():
+    demo = np.stack([np.linspace(0.8, 0.0, 9), np.full(9, 0.2)], axis=1)  # feature 1: never moved
+    rewarder = make(demo, retarget=True)
+    start = np.array([0.4, -0.1])
+    path = rewarder.retargeted_waypoints(start)
+    rewarder.reset(start_features=start)
+    online = [rewarder.compute(state) for state in path]
+    assert all(score.proximal for score in online) and [score.index for score in online] == list(range(9))
+    np.testing.assert_allclose([score.value for score in online], rewarder.values)
+    assert rewarder.score(path, start_features=start) == online  # batched, one start for all rows
+    assert rewarder.score(path, start_features=np.stack([start] * 9)) == online  # one start per row
+    assert not any(score.proximal for score in rewarder.score(path[:-1]))  # the demo's own states: its goal only
+
+
+def test_without_retarget_an_episode_s_start_changes_nothing(point_demo_states):
+    plain = make(point_demo_states)
+    plain.reset(start_features=np.array([0.4, 0.3]))
+    assert plain.compute(point_demo_states[3]).proximal
+    assert plain.score(point_demo_states, start_features=np.array([0.4, 0.3])) == plain.score(point_demo_states)
+
+
+def test_reset_without_a_start_and_forget_go_back_to_the_demo_s_states(point_demo_states):
+    rewarder = make(point_demo_states, retarget=True)
+    for back in (lambda: rewarder.reset(), rewarder.forget):
+        rewarder.reset(start_features=np.array([0.4, 0.3]))
+        assert not rewarder.compute(point_demo_states[3]).proximal
+        back()
+        assert rewarder.compute(point_demo_states[3]).proximal

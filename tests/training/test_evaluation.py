@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 
 from wayex.reward import WaypointRewardConfig, WaypointRewarder
-from wayex.training.evaluation import evaluate
+from wayex.training.evaluation import evaluate, highest_entered_waypoint
 
 
 class TowardsTheOrigin:
@@ -113,3 +113,12 @@ def test_full_distribution_episodes_are_the_same_placements_whatever_the_run_s_s
         seen.append(np.stack(policy.starts))
     np.testing.assert_array_equal(seen[0], seen[1])
     assert len({tuple(start) for start in seen[0]}) == 4  # four different placements
+
+
+def test_the_highest_entered_waypoint_of_a_retargeting_rewarder_counts_from_the_episode_s_start(point_demo_states):
+    config = dict(gamma=0.9, max_episode_steps=20, initial_threshold=0.02, threshold_step_multiplier=0.0)
+    retargeting = WaypointRewarder(demo_features=point_demo_states, config=WaypointRewardConfig(**config, retarget=True))
+    plain = WaypointRewarder(demo_features=point_demo_states, config=WaypointRewardConfig(**config))
+    episode = retargeting.retargeted_waypoints(np.array([0.4, 0.3]))[:6]  # six states along the retargeted path
+    assert highest_entered_waypoint(retargeting, episode) == 5
+    assert highest_entered_waypoint(plain, episode) == -1

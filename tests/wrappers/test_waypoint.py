@@ -81,3 +81,28 @@ def test_advanced_marks_only_a_box_beyond_every_box_of_the_episode(point_env, po
     env.reset(seed=0)  # a new episode: its furthest box is its own
     _, _, _, _, info = env.step(along)
     assert info["waypoint_index"] == 1 and info["waypoint_advanced"]
+
+
+def test_a_retargeting_rewarder_scores_each_episode_from_its_own_start(point_env, point_demo_states):
+    import gymnasium as gym
+
+    rewarder = WaypointRewarder(
+        demo_features=point_demo_states,
+        config=WaypointRewardConfig(gamma=0.9, max_episode_steps=20, initial_threshold=0.02, threshold_step_multiplier=0.0,
+                                    retarget=True),
+    )
+    point_env.set_placement("demo", np.array([0.4, 0.3]))  # off the demo's line, half its distance to go
+    _, info = WaypointRewardWrapper(point_env, rewarder).reset(seed=0)
+    assert info["waypoint_proximal"] and info["waypoint_index"] == 0
+    env = WaypointRewardWrapper(point_env, rewarder)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([-0.5, -0.375], dtype=np.float32))  # to the retargeted waypoint 1
+    assert info["waypoint_proximal"] and info["waypoint_index"] == 1
+
+    class FromDemoState(gym.Wrapper):
+        def reset(self, **kwargs):
+            obs, info = self.env.reset(**kwargs)
+            return obs, {**info, "demo_start": 4}
+
+    _, info = WaypointRewardWrapper(FromDemoState(point_env), rewarder).reset(seed=0)
+    assert not info["waypoint_proximal"]  # scored against the demo's own states: (0.4, 0.3) is in none of its boxes

@@ -95,3 +95,21 @@ def test_needs_the_reward_wrapper_below_it(point_env, point_demo_states):
     rewarder = make_rewarder(point_demo_states)
     with pytest.raises(KeyError, match="wrap a WaypointRewardWrapper"):
         WaypointObservationWrapper(point_env, rewarder).reset(seed=0)
+
+
+def test_the_policy_adapter_scores_an_episode_from_its_own_start_as_the_wrapper_does(point_env, point_demo_states):
+    config = WaypointRewardConfig(gamma=0.9, max_episode_steps=20, initial_threshold=0.02, threshold_step_multiplier=0.0,
+                                  retarget=True)
+    rewarder = WaypointRewarder(demo_features=point_demo_states, config=config)
+    env = WaypointObservationWrapper(WaypointRewardWrapper(point_env, rewarder), rewarder)
+    model = RecordingModel()
+    adapter = WaypointObservationPolicy(model, rewarder, point_env.features)
+    raw = point_env.observation_space.shape[0]
+    point_env.set_placement("demo", np.array([0.4, 0.3]))
+    obs, info = env.reset(seed=0)
+    assert info["waypoint_proximal"]  # the retargeted start
+    adapter.reset()
+    for action in ([-0.5, -0.375], [-0.5, -0.375], [0.0, 1.0]):
+        adapter.predict(obs[:raw])
+        np.testing.assert_allclose(model.seen[-1], obs, rtol=1e-6)
+        obs, *_ = env.step(np.array(action, dtype=np.float32))

@@ -131,6 +131,19 @@ class WaypointRewardConfig:
     [0, 1], so that no state of waypoint t's box scores above r(t + 1) and the order of the
     waypoints stays."""
 
+    retarget: bool = False
+    """Not in the paper (False, the default: every episode is scored against the demo's own
+    states, Eq. 2). True: an episode that starts at a placement of its own is scored against the
+    demo's path carried over to that start. Each feature on which the demo's start and goal differ
+    by more than the goal box's threshold is mapped affinely, with the demo's goal value fixed:
+    ``w'_t = w_T + (w_t - w_T) * s`` with ``s = (x_0 - w_T) / (w_0 - w_T)``, its box widened by
+    ``max(1, |s|)``. A feature the demo ends where it starts is shifted by ``x_0 - w_0``, the
+    shift fading to 0 along the demo's path length. The demo's own start is left as it is, and so
+    is an episode that starts from a demo state (``--demo-starts``). Motivation: on pick-and-place
+    the features ``object - goal`` differ between placements by up to 0.45 m, against 2 cm boxes,
+    so no state of another placement lies in any box of the demo: 0 of 10 expert episodes of
+    other placements pass through a single box (docs/design.md, "Retargeting the demo")."""
+
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma < 1.0:
             raise ValueError(f"gamma must be in (0, 1), got {self.gamma}")

@@ -47,6 +47,29 @@ class WaypointScore:
     """r of Eq. 3: the waypoint value if proximal, the far value otherwise."""
 
 
+@dataclass(frozen=True)
+class _Path:
+    """The waypoints an episode is scored against (scaled units), with what scoring needs of them."""
+
+    waypoints: np.ndarray
+    """(T + 1, K)."""
+    width_factor: np.ndarray
+    """(K,): each box's thresholds are multiplied by this (1 but where a retargeted path stretches)."""
+    sq_norms: np.ndarray
+    steps_out: np.ndarray
+    """The demo's step out of each waypoint, for inside_progress; the goal (and a pause) has none."""
+    inv_step_sq: np.ndarray
+
+    @classmethod
+    def of(cls, waypoints: np.ndarray, width_factor: np.ndarray) -> _Path:
+        steps_out = np.vstack([np.diff(waypoints, axis=0), np.zeros((1, waypoints.shape[1]))])
+        step_sq = np.einsum("ij,ij->i", steps_out, steps_out)
+        return cls(
+            waypoints=waypoints, width_factor=width_factor, sq_norms=np.einsum("ij,ij->i", waypoints, waypoints),
+            steps_out=steps_out, inv_step_sq=np.divide(1.0, step_sq, out=np.zeros_like(step_sq), where=step_sq > 0.0),
+        )
+
+
 class WaypointRewarder:
     """Nearest-waypoint search, per-waypoint thresholds with growth on misses, and Eq. 3 values.
 
@@ -86,12 +109,9 @@ class WaypointRewarder:
         self.config = config
         self.feature_scale = scale
         self.waypoints = demo * scale
-        self._sq_norms = np.einsum("ij,ij->i", self.waypoints, self.waypoints)
         self.values = waypoint_values(len(demo), config.gamma)
-        # the demo's step out of each waypoint, for inside_progress; the goal (and a pause) has none
-        self._steps_out = np.vstack([np.diff(self.waypoints, axis=0), np.zeros((1, num_features))])
-        step_sq = np.einsum("ij,ij->i", self._steps_out, self._steps_out)
-        self._inv_step_sq = np.divide(1.0, step_sq, out=np.zeros_like(step_sq), where=step_sq > 0.0)
+        self._demo_path = _Path.of(self.waypoints, np.ones(num_features))
+        self._episode_path = self._demo_path
         self._value_gain = np.append(np.diff(self.values), 0.0)
         self.far_value = config.far_value
         self.initial_thresholds = self._initial_thresholds()
@@ -117,16 +137,58 @@ class WaypointRewarder:
             thresholds = np.maximum(thresholds, cfg.threshold_step_multiplier * step)
         return thresholds
 
-    def reset(self) -> None:
+    def reset(self, start_features: np.ndarray | None = None) -> None:
         """Start a new episode: forget the episode's last proximal waypoint.
 
         Thresholds and miss counters are learned over the whole run and survive; see :meth:`forget`.
+
+        :param start_features: the episode's first state (unscaled, shape (K,)), where the episode
+            starts at a placement of its own; with ``config.retarget`` its states are scored against
+            the demo's path carried over to it (:meth:`retargeted_waypoints`). None (an episode
+            that starts from a demo state, or no retargeting): against the demo's own states.
         """
         self.last_proximal = None
+        self._episode_path = self._path_from(start_features)
+
+    def _path_from(self, start_features: np.ndarray | None) -> _Path:
+        if start_features is None or not self.config.retarget:
+            return self._demo_path
+        waypoints, width_factor = self._retargeted(self._scaled(start_features)[0])
+        return _Path.of(waypoints, width_factor)
+
+    def _retargeted(self, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        demo = self.waypoints
+        goal = demo[-1]
+        span = demo[0] - goal
+        mapped = np.abs(span) > self.initial_thresholds[-1]  # the demo moves this feature from start to goal
+        stretch = np.divide(start - goal, span, out=np.ones_like(span), where=mapped)
+        path_length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(demo, axis=0), axis=1))])
+        progress = path_length / path_length[-1] if path_length[-1] > 0 else np.linspace(0.0, 1.0, len(demo))
+        affine = goal + (demo - goal) * stretch
+        shifted = demo + np.outer(1.0 - progress, start - demo[0])
+        return np.where(mapped, affine, shifted), np.where(mapped, np.maximum(1.0, np.abs(stretch)), 1.0)
+
+    def retargeted_waypoints(self, start_features: np.ndarray) -> np.ndarray:
+        """The waypoints (scaled units, shape (T + 1, K)) that an episode starting at
+        ``start_features`` is scored against with ``config.retarget``: the demo's path carried over
+        to that start, ending at the demo's goal values (see
+        :attr:`~wayex.reward.WaypointRewardConfig.retarget`). The demo's own start gives its own states.
+
+        >>> import numpy as np
+        >>> demo = np.array([[0.4], [0.2], [0.0]])
+        >>> rewarder = WaypointRewarder(demo_features=demo, config=WaypointRewardConfig(
+        ...     initial_threshold=0.02, threshold_step_multiplier=0.0, retarget=True))
+        >>> rewarder.retargeted_waypoints(np.array([0.8]))[:, 0].tolist()
+        [0.8, 0.4, 0.0]
+
+        :param start_features: an episode's first state, unscaled, shape (K,).
+        """
+        return self._retargeted(self._scaled(start_features)[0])[0]
 
     def forget(self) -> None:
         """Forget everything learned online: thresholds and miss counters back to their start."""
         self.last_proximal = None
+        self._episode_path = self._demo_path
         self.thresholds = self.initial_thresholds.copy()
         self.miss_counts[:] = 0
         self.growth_counts[:] = 0
@@ -134,8 +196,9 @@ class WaypointRewarder:
     def _scaled(self, features: np.ndarray) -> np.ndarray:
         return np.atleast_2d(np.asarray(features, dtype=np.float64)) * self.feature_scale
 
-    def _nearest_scaled(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        sq = np.einsum("ij,ij->i", x, x)[:, None] - 2.0 * (x @ self.waypoints.T) + self._sq_norms[None, :]
+    def _nearest_scaled(self, x: np.ndarray, path: _Path | None = None) -> tuple[np.ndarray, np.ndarray]:
+        path = self._demo_path if path is None else path
+        sq = np.einsum("ij,ij->i", x, x)[:, None] - 2.0 * (x @ path.waypoints.T) + path.sq_norms[None, :]
         idx = np.argmin(sq, axis=1)
         return idx, np.maximum(sq[np.arange(len(x)), idx], 0.0)
 
@@ -157,7 +220,9 @@ class WaypointRewarder:
         """
         return np.all(np.abs(self._scaled(features) - self.waypoints[indices]) <= self.thresholds[indices], axis=1)
 
-    def score(self, features: np.ndarray, *, last_proximal: int | np.ndarray | None = None) -> list[WaypointScore]:
+    def score(
+        self, features: np.ndarray, *, last_proximal: int | np.ndarray | None = None, start_features: np.ndarray | None = None
+    ) -> list[WaypointScore]:
         """Eq. 3 for each state, without updating thresholds or counters.
 
         :param features: shape (K,) or (N, K), unscaled.
@@ -165,11 +230,26 @@ class WaypointRewarder:
             state's episode has been in before it (one int for all, or shape (N,); None or a
             negative entry: none yet), which gates the near value as :meth:`compute` does
             (``near_beyond_window``); ignored without ``near_window``.
+        :param start_features: with ``config.retarget``, the first state of each state's episode
+            (shape (K,) for all, or (N, K); unscaled), whose retargeted path scores it as
+            :meth:`reset` would; None: the demo's own states.
         """
         x = self._scaled(features)
-        idx, _ = self._nearest_scaled(x)
-        offsets = np.abs(x - self.waypoints[idx])
-        widths = self.thresholds[idx]
+        if start_features is None or not self.config.retarget:
+            return self._score_batch(x, self._demo_path, last_proximal)
+        starts = np.asarray(start_features, dtype=np.float64)
+        if starts.ndim == 1:  # one episode's states: one path for all
+            return self._score_batch(x, self._path_from(starts), last_proximal)
+        starts = np.broadcast_to(starts, x.shape)
+        reached = np.broadcast_to(-1 if last_proximal is None else np.asarray(last_proximal), (len(x),))
+        return [
+            self._score_batch(x[row : row + 1], self._path_from(starts[row]), reached[row : row + 1])[0] for row in range(len(x))
+        ]
+
+    def _score_batch(self, x: np.ndarray, path: _Path, last_proximal: int | np.ndarray | None) -> list[WaypointScore]:
+        idx, _ = self._nearest_scaled(x, path)
+        offsets = np.abs(x - path.waypoints[idx])
+        widths = self.thresholds[idx] * path.width_factor
         prox = np.all(offsets <= widths, axis=1)
         vals = np.where(prox, self.values[idx], self.far_value)
         inside = self.config.inside_value_slope
@@ -178,7 +258,7 @@ class WaypointRewarder:
             vals = np.where(prox, vals - inside * rho, vals)
         progress = self.config.inside_progress
         if progress > 0.0:
-            along = np.einsum("ij,ij->i", x - self.waypoints[idx], self._steps_out[idx]) * self._inv_step_sq[idx]
+            along = np.einsum("ij,ij->i", x - path.waypoints[idx], path.steps_out[idx]) * path.inv_step_sq[idx]
             vals = np.where(prox, vals + progress * np.clip(along, 0.0, 1.0) * self._value_gain[idx], vals)
         slope = self.config.near_value_slope
         if slope > 0.0:
@@ -193,7 +273,8 @@ class WaypointRewarder:
             if scored is idx:  # measured from the nearest box, as inside it: reuse its offsets
                 near_offsets, near_widths = offsets, widths
             else:  # frontier waypoints: measured from their own boxes
-                near_offsets, near_widths = np.abs(x - self.waypoints[scored]), self.thresholds[scored]
+                near_offsets = np.abs(x - path.waypoints[scored])
+                near_widths = self.thresholds[scored] * path.width_factor
             excess = np.maximum(np.max((near_offsets - near_widths) / near_widths, axis=1), 0.0)
             radius = self.config.near_value_radius
             if radius is not None:
@@ -217,9 +298,10 @@ class WaypointRewarder:
         """:meth:`score` of one scaled state, in 1-D operations: it runs on every env step, and the
         batched path's per-call overhead (about 3x this one's) is a noticeable share of a
         sub-millisecond Meta-World step (``benchmarks/env_speed.py``)."""
-        t = int(np.argmin(self._sq_norms - 2.0 * (self.waypoints @ x)))  # |x|^2 does not change the argmin
-        offsets = np.abs(x - self.waypoints[t])
-        widths = self.thresholds[t]
+        path = self._episode_path
+        t = int(np.argmin(path.sq_norms - 2.0 * (path.waypoints @ x)))  # |x|^2 does not change the argmin
+        offsets = np.abs(x - path.waypoints[t])
+        widths = self.thresholds[t] * path.width_factor
         proximal = bool(np.all(offsets <= widths))
         cfg = self.config
         if proximal:
@@ -227,14 +309,14 @@ class WaypointRewarder:
             if cfg.inside_value_slope > 0.0:
                 value -= cfg.inside_value_slope * float(np.sqrt(np.mean(np.square(offsets / widths))))
             if cfg.inside_progress > 0.0:
-                along = float((x - self.waypoints[t]) @ self._steps_out[t]) * self._inv_step_sq[t]
+                along = float((x - path.waypoints[t]) @ path.steps_out[t]) * path.inv_step_sq[t]
                 value += cfg.inside_progress * min(max(along, 0.0), 1.0) * float(self._value_gain[t])
         else:
             value = self.far_value
             scored = self._near_scored_waypoint(t, self.last_proximal) if cfg.near_value_slope > 0.0 else None
             if scored is not None:
                 if scored != t:  # a frontier waypoint: measured from its own box
-                    offsets, widths = np.abs(x - self.waypoints[scored]), self.thresholds[scored]
+                    offsets, widths = np.abs(x - path.waypoints[scored]), self.thresholds[scored] * path.width_factor
                 excess = max(float(np.max((offsets - widths) / widths)), 0.0)
                 if cfg.near_value_radius is None or excess <= cfg.near_value_radius:
                     value = max(self.far_value, float(self.values[scored]) - cfg.near_value_slope * excess)

@@ -120,6 +120,8 @@ class RewardSettings:
     """Per-feature weights before the waypoint distances and thresholds, one per task feature (None: the task's own, `wayex tasks`); the paper leaves them open."""
     observe_waypoints: bool = True
     """Append the waypoint score of each state (value, proximal flag, progress along the demo) to what the policy and critics observe (not in the paper; docs/design.md)."""
+    retarget: bool = False
+    """Score an episode that starts at a placement of its own against the demo's path carried over to its start, each feature mapped so that it still ends at the demo's goal value (not in the paper; docs/design.md, "Retargeting the demo")."""
     growth: ThresholdGrowth | None = None
     """§III-C's threshold growth (None: thresholds stay as Eq. 2 sets them)."""
     near: NearValue | None = field(default_factory=NearValue)
@@ -149,6 +151,7 @@ class RewardSettings:
             near_value_slope=near.slope if near else 0.0, near_value_radius=near.radius if near else None,
             near_window=near.window if near else None, near_beyond_window=near.beyond_window if near else "far",
             inside_value_slope=inside.slope if inside else 0.0, inside_progress=inside.progress if inside else 0.0,
+            retarget=self.retarget,
         )
 
 
@@ -355,8 +358,8 @@ class TrainConfig:
     def run_name(self) -> str:
         """Deterministic name: ``<task>__<method tag>__s<seed>``.
 
-        The tag is ``wayex-<target>[-advance][-<algo>]`` for WayEx (``-advance`` with the floor on
-        advances only, the algorithm only when not SAC),
+        The tag is ``wayex-<target>[-advance][-retarget][-<algo>]`` for WayEx (``-advance`` with
+        the floor on advances only, ``-retarget`` with the demo retargeted, the algorithm only when not SAC),
         ``<method>-d<demos>`` for the methods that learn from demo transitions, the method otherwise,
         and ends in ``-ds<p>`` with demo starts, ``-fs<p>`` with a share of full-distribution
         episodes and ``-fc<p>`` with the forward curriculum, so that runs with and without a
@@ -367,7 +370,7 @@ class TrainConfig:
         method = get_method(self.method)
         if method.uses_waypoints:
             tag = f"wayex-{self.target.kind}" + ("-advance" if self.target.floor_on == "advance" else "") + \
-                ("" if self.agent.algo == "sac" else f"-{self.agent.algo}")
+                ("-retarget" if self.reward.retarget else "") + ("" if self.agent.algo == "sac" else f"-{self.agent.algo}")
         elif method.learns_from_demo_transitions:
             tag = f"{self.method}-d{self.demo.count}"
         else:

@@ -78,6 +78,9 @@ def check_train_config(config: TrainConfig) -> None:
     if config.target.floor_on != "every" and not method.uses_waypoints:
         raise ConfigError(f"--floor-on {config.target.floor_on} gates the waypoint floor, and {config.method} has none "
                           "(use --method wayex)")
+    if config.reward.retarget and not method.uses_waypoints:
+        raise ConfigError(f"--retarget carries the demo's waypoints over to each episode's start, and {config.method} "
+                          "has none (use --method wayex)")
     if config.reward.observe_waypoints and not method.uses_waypoints:
         raise ConfigError(f"--observe-waypoints needs a waypoint rewarder, and {config.method} has none (use --method wayex)")
     try:  # the rewarder's own checks (threshold floor, near settings), before a run folder is made

@@ -48,9 +48,14 @@ def highest_entered_waypoint(rewarder: WaypointRewarder, features: np.ndarray) -
     1
 
     :param rewarder: the rewarder whose boxes count (its thresholds as they are now).
-    :param features: shape (N, K), one row per state, unscaled.
+    :param features: shape (N, K), one row per state of an episode, unscaled; a retargeting
+        rewarder (``config.retarget``) measures them against the demo's path carried over to the
+        first of them, as in training.
     """
     states = np.asarray(features, dtype=np.float64)
+    if rewarder.config.retarget:
+        scores = rewarder.score(states, start_features=states[0])
+        return max((score.index for score in scores if score.proximal), default=-1)
     nearest, _ = rewarder.nearest(states)
     entered = nearest[rewarder.is_proximal(states, nearest)]
     return int(entered.max()) if entered.size else -1

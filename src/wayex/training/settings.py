@@ -33,7 +33,7 @@ SETTINGS: dict[str, tuple[str, ...]] = {
     "waypoint_warmup_steps": ("target", "warmup_steps"),
     "initial_threshold": ("reward", "initial_threshold"), "threshold_step_multiplier": ("reward", "step_multiplier"),
     "threshold_steps": ("reward", "threshold_steps"), "feature_scale": ("reward", "feature_scale"),
-    "observe_waypoints": ("reward", "observe_waypoints"),
+    "observe_waypoints": ("reward", "observe_waypoints"), "retarget": ("reward", "retarget"),
     "threshold_growth": ("reward", "growth", "eps"), "misses_before_growth": ("reward", "growth", "misses"),
     "growth_window": ("reward", "growth", "window"), "max_threshold_growth": ("reward", "growth", "max_growth"),
     "near_value_slope": ("reward", "near", "slope"), "near_value_radius": ("reward", "near", "radius"),

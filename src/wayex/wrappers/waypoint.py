@@ -21,7 +21,9 @@ class WaypointRewardWrapper(gym.Wrapper):
     the mean waypoint value. The replay buffer stores these values at collection time.
 
     The wrapped env must put the state's features in ``info["features"]`` (every
-    :class:`~wayex.tasks.TaskEnv` does).
+    :class:`~wayex.tasks.TaskEnv` does). Each reset hands the rewarder the episode's first state,
+    which a retargeting rewarder scores the episode from, unless the episode starts from a demo
+    state (``info["demo_start"] >= 0``, :class:`~wayex.wrappers.DemoStartWrapper`).
 
     :param env: a task env.
     :param rewarder: the rewarder; its thresholds are updated by every state seen.
@@ -51,7 +53,10 @@ class WaypointRewardWrapper(gym.Wrapper):
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
-        self.rewarder.reset()
+        features = info.get("features")
+        # an episode restored at a demo state lies on the demo's own path: nothing to retarget
+        from_demo_state = info.get("demo_start", -1) >= 0
+        self.rewarder.reset(start_features=None if from_demo_state or features is None else np.asarray(features))
         self._best_index, self._value_sum, self._steps = -1, 0.0, 0
         self._prev_value = self.rewarder.far_value
         self._score(info)

@@ -102,10 +102,13 @@ class WaypointObservationPolicy:
         self.rewarder = rewarder
         self.features = features
         self._last_proximal: np.ndarray | None = None
+        self._start_features: np.ndarray | None = None
 
     def reset(self) -> None:
-        """Start a new episode (of every env of a batch): no waypoint reached yet."""
+        """Start a new episode (of every env of a batch): no waypoint reached yet, and the next
+        observation is its first state (from which a retargeting rewarder scores the episode)."""
         self._last_proximal = None
+        self._start_features = None
 
     def augment(self, observation: np.ndarray) -> np.ndarray:
         """The observation (one, or a batch along the first axis) with the waypoint entries appended.
@@ -114,9 +117,11 @@ class WaypointObservationPolicy:
         """
         obs = np.asarray(observation, dtype=np.float32)
         batch = obs.reshape(-1, obs.shape[-1])
+        features = np.stack([self.features(o) for o in batch])
         if self._last_proximal is None or self._last_proximal.shape != (len(batch),):
             self._last_proximal = np.full(len(batch), -1, dtype=np.int64)
-        scores = self.rewarder.score(np.stack([self.features(o) for o in batch]), last_proximal=self._last_proximal)
+            self._start_features = features
+        scores = self.rewarder.score(features, last_proximal=self._last_proximal, start_features=self._start_features)
         for row, s in enumerate(scores):
             if s.proximal:
                 self._last_proximal[row] = s.index
