@@ -82,3 +82,20 @@ def test_the_headline_row_counts_the_seeds_that_reached_the_bar_within_the_budge
                        "10k / not in 10k / not in 100k", "0.50 (15k) / 0.55 (10k) / 0.00 (100k)", "2 / - / -"]
     assert tables.headline_row("assembly")[2] == "none yet with the recipe"
     assert tables.recipe_folder("rs-door") == "rs_door_ds05fc08_advance_s{}" and tables.recipe_folder("door-open") == "door_open_ds05fc08_s{}"
+
+
+def test_retarget_coverage_counts_an_off_demo_episode_only_where_the_demo_is_carried_over_to_it(point_demo_states):
+    import numpy as np
+
+    from wayex.reward import WaypointRewardConfig, WaypointRewarder
+
+    coverage = _load("retarget_coverage")
+    config = dict(gamma=0.9, max_episode_steps=20, initial_threshold=0.02, threshold_step_multiplier=0.0)
+    start = np.array([0.4, 0.3])
+    episode = np.linspace(start, [0.0, 0.0], 9)  # straight at the goal from another start
+    plain = coverage.episode_coverage(WaypointRewarder(demo_features=point_demo_states, config=WaypointRewardConfig(**config)), episode)
+    carried = coverage.episode_coverage(
+        WaypointRewarder(demo_features=point_demo_states, config=WaypointRewardConfig(**config, retarget=True)), episode
+    )
+    assert plain["proximal_share"] == 1 / 9 and plain["highest_waypoint"] == 8  # the goal's box only
+    assert carried["proximal_share"] == 1.0 and carried["highest_waypoint"] == 8  # the demo carried over: every box
