@@ -481,13 +481,14 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
     """(configuration, seed, evaluations.csv) of the committed runs of RFCL's two curricula
     (``--demo-starts 0.5 --forward-share 0.8``, the ``wayex`` preset otherwise, its task's own
     settings included) on ``task``, with the floor on every transition and then on advances only
-    (``--floor-on advance``).
+    (``--floor-on advance``), each without and with the demo retargeted (``--retarget``).
 
     :param task: a task other than door-open (whose runs are in :func:`full_distribution_runs`).
     """
     folder = task.replace("-", "_") + "_ds05fc08{}_s{}"
     rows = []
-    for option, suffix in (("", ""), (" --floor-on advance", "_advance")):
+    for option, suffix in (("", ""), (" --retarget", "_retarget"), (" --floor-on advance", "_advance"),
+                           (" --floor-on advance --retarget", "_advance_retarget")):
         config = f"`wayex train {task} --demo-starts 0.5 --forward-share 0.8{option} --torch-threads 1`"
         rows += [(config, str(s), f"{folder.format(suffix, s)}/evaluations.csv") for s in (0, 1, 2)
                  if (RESULTS / folder.format(suffix, s) / "evaluations.csv").is_file()]
@@ -637,6 +638,7 @@ def blocks() -> dict[str, str]:
         "peg-insert-side": table(peg_insert_side()),
         "peg-insert-side-diagnostics": peg_diagnostics_note(),
         "assembly": table(assembly()),
+        "assembly-full-distribution": full_distribution_table(curricula_runs("assembly")),
         "pick-and-place": table(pick_and_place()),
         "pick-and-place-full-distribution": full_distribution_table(curricula_runs("pick-and-place")),
         "rs-door": table(rs_door()),
