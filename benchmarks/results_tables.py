@@ -464,6 +464,10 @@ FORWARD_DEMO_STARTS_NO_FAR = "`wayex train door-open --demo-starts 0.5 --forward
 FORWARD_DEMO_STARTS_ADVANCE = "`wayex train door-open --demo-starts 0.5 --forward-share 0.8 --floor-on advance --torch-threads 1`"
 SPARSE_FORWARD_DEMO_STARTS = ("`wayex train door-open --method sac-sparse --demo-starts 0.5 --forward-share 0.8 --torch-threads 1` "
                               "(SAC (S), the control: the same curricula and demo, no waypoint reward)")
+MCAC_FORWARD_DEMO_STARTS = ("`wayex train door-open --method sac-mcac --demo-starts 0.5 --forward-share 0.8 --torch-threads 1` "
+                            "(SAC + MCAC, a control that reads the demo's actions: the same curricula and demo)")
+AWAC_FORWARD_DEMO_STARTS = ("`wayex train door-open --method awac --demo-starts 0.5 --forward-share 0.8 --torch-threads 1` "
+                            "(AWAC, a control that reads the demo's actions: 25k pre-training steps on it, the same curricula)")
 
 
 def full_distribution_runs() -> list[tuple[str, str, str]]:
@@ -472,7 +476,9 @@ def full_distribution_runs() -> list[tuple[str, str, str]]:
                 (FULL_SHARE_ONE, "door_open_full1_s{}"), (FORWARD, "door_open_fc08_s{}"),
                 (FORWARD_DEMO_STARTS, "door_open_ds05fc08_s{}"), (FORWARD_DEMO_STARTS_NO_FAR, "door_open_ds05fc08_nofar_s{}"),
                 (FORWARD_DEMO_STARTS_ADVANCE, "door_open_ds05fc08_advance_s{}"),
-                (SPARSE_FORWARD_DEMO_STARTS, "door_open_sac_sparse_ds05fc08_s{}")]
+                (SPARSE_FORWARD_DEMO_STARTS, "door_open_sac_sparse_ds05fc08_s{}"),
+                (MCAC_FORWARD_DEMO_STARTS, "door_open_sac_mcac_ds05fc08_s{}"),
+                (AWAC_FORWARD_DEMO_STARTS, "door_open_awac_ds05fc08_s{}")]
     return [(config, str(s), f"{folder.format(s)}/evaluations.csv") for config, folder in variants for s in (0, 1, 2)
             if (RESULTS / folder.format(s) / "evaluations.csv").is_file()]
 
@@ -505,9 +511,11 @@ steps on door-open, pick-and-place, rs-lift and rs-door; assembly and peg-insert
 
 HEADLINE_BUDGET = 200_000
 
-HEADLINE_CONTROLS = {"door-open": ("SAC (S) + the curricula", "door_open_sac_sparse_ds05fc08_s{}"),
-                     "rs-door": ("SAC (S) + the curricula", "rs_door_sac_sparse_ds05fc08_s{}")}
-"""Per task: a control on the same demos and curricula, and its folders' pattern."""
+HEADLINE_CONTROLS = {"door-open": (("SAC (S) + the curricula", "door_open_sac_sparse_ds05fc08_s{}"),
+                                   ("SAC + MCAC (the demo's actions) + the curricula", "door_open_sac_mcac_ds05fc08_s{}"),
+                                   ("AWAC (the demo's actions) + the curricula", "door_open_awac_ds05fc08_s{}")),
+                     "rs-door": (("SAC (S) + the curricula", "rs_door_sac_sparse_ds05fc08_s{}"),)}
+"""Per task: the controls on the same demos and curricula, each with its folders' pattern."""
 
 HEADLINE_HEADER = ["task", "bar, full distribution", "seeds run", "seeds at the bar within 200k", "steps to the bar, full distribution",
                    "steps to 80 % at the demo", "final full distribution", "wall-clock to the bar, min", "control: final / best, full distribution",
@@ -537,15 +545,15 @@ def headline_row(task: str) -> list[str]:
     bar = HEADLINE_BARS[task]
     folders = [recipe_folder(task).format(s) for s in (0, 1, 2)]
     folders = [f for f in folders if (RESULTS / f / "evaluations.csv").is_file()]
-    control_name, control_pattern = HEADLINE_CONTROLS.get(task, (None, None))
-    control = "not measured"
-    if control_pattern is not None:
+    controls = []
+    for control_name, control_pattern in HEADLINE_CONTROLS.get(task, ()):
         runs = [(s, read_evaluations(RESULTS / control_pattern.format(s) / "evaluations.csv")) for s in (0, 1, 2)
                 if (RESULTS / control_pattern.format(s) / "evaluations.csv").is_file()]
         if runs:
-            control = control_name + ": " + ", ".join(
+            controls.append(control_name + ": " + ", ".join(
                 f"seed {s} {r[-1]['success_full']:.2f} / {max(x['success_full'] for x in r):.2f} ({k(r[-1]['timesteps'])})"
-                for s, r in runs)
+                for s, r in runs))
+    control = "; ".join(controls) or "not measured"
     if not folders:
         return [task, f"{bar:.1f}", "none yet with the recipe", "-", "-", "-", "-", "-", control, "-"]
     to_bar, to_demo, final, wall, reached = [], [], [], [], 0

@@ -99,3 +99,17 @@ def test_retarget_coverage_counts_an_off_demo_episode_only_where_the_demo_is_car
     )
     assert plain["proximal_share"] == 1 / 9 and plain["highest_waypoint"] == 8  # the goal's box only
     assert carried["proximal_share"] == 1.0 and carried["highest_waypoint"] == 8  # the demo carried over: every box
+
+
+def test_the_headline_row_names_every_control_that_has_runs(tmp_path, monkeypatch):
+    tables = _load("results_tables")
+    monkeypatch.setattr(tables, "RESULTS", tmp_path)
+    columns = "timesteps,success_demo,success_sigma,success_full,mean_return,sigma,wall_time\n"
+    for folder, rows in (("door_open_sac_sparse_ds05fc08_s0", ["5000,0,0,0.0,-150,0,60"]),
+                         ("door_open_sac_mcac_ds05fc08_s1", ["5000,0,0,0.5,-150,0,60", "10000,1,0,0.9,-80,0,120"])):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "evaluations.csv").write_text(columns + "\n".join(rows) + "\n")
+    assert tables.headline_row("door-open")[8] == (
+        "SAC (S) + the curricula: seed 0 0.00 / 0.00 (5k); SAC + MCAC (the demo's actions) + the curricula: seed 1 0.90 / 0.90 (10k)"
+    )
+    assert tables.headline_row("rs-lift")[8] == "not measured"
