@@ -140,9 +140,10 @@ class WaypointRewardConfig:
     ``max(1, |s|)``. A feature the demo ends where it starts is shifted by ``x_0 - w_0``, the
     shift fading to 0 along the demo's path length. The demo's own start is left as it is, and so
     is an episode that starts from a demo state (``--demo-starts``). Motivation: on pick-and-place
-    the features ``object - goal`` differ between placements by up to 0.45 m, against 2 cm boxes,
-    so no state of another placement lies in any box of the demo: 0 of 10 expert episodes of
-    other placements pass through a single box (docs/design.md, "Retargeting the demo")."""
+    the features ``object - goal`` differ between placements by up to 0.45 m, against 2 cm boxes:
+    of the expert's episodes from other placements, 0-6 % of the states lie in a box of the demo,
+    and 18-100 % in a retargeted one (demo seeds 0-2). Off by default: with it, pick-and-place
+    seed 1 learnt the demo sooner but no other placement (docs/design.md, "Retargeting the demo")."""
 
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma < 1.0:
