@@ -3,7 +3,7 @@ task: rs-lift
 method: wayex
 preset: wayex
 seed: 2
-steps: 60000
+steps: 120000
 demo:
   path: null
   count: 1
@@ -15,6 +15,7 @@ reward:
   threshold_steps: next
   feature_scale: null
   observe_waypoints: true
+  retarget: false
   growth: null
   near:
     slope: 5.0
@@ -74,8 +75,8 @@ eval:
   full_episodes: 20
   deterministic: false
 run:
-  out: runs/rs_lift_ds05fc08_advance_s2
+  out: runs/rs_lift_ds05fc08_advance_s2_120k
   checkpoint_freq: null
-  keep_checkpoint: false
+  keep_checkpoint: true
   progress: false
 extra: {}
