@@ -3,7 +3,7 @@ task: rs-lift
 method: wayex
 preset: wayex
 seed: 2
-steps: 120000
+steps: 200000
 demo:
   path: null
   count: 1
