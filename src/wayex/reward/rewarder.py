@@ -115,6 +115,12 @@ class WaypointRewarder:
         self._value_gain = np.append(np.diff(self.values), 0.0)
         self.far_value = config.far_value
         self.initial_thresholds = self._initial_thresholds()
+        # what retargeting needs of the demo alone, once: which features it moves from start to
+        # goal (beyond the goal box's threshold), and how far along its path each waypoint lies
+        self._span = self.waypoints[0] - self.waypoints[-1]
+        self._mapped = np.abs(self._span) > self.initial_thresholds[-1]
+        path_length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(self.waypoints, axis=0), axis=1))])
+        self._progress = path_length / path_length[-1] if path_length[-1] > 0 else np.linspace(0.0, 1.0, len(demo))
         self.thresholds = self.initial_thresholds.copy()
         self.miss_counts = np.zeros(len(demo), dtype=np.int64)
         self.growth_counts = np.zeros(len(demo), dtype=np.int64)
@@ -157,15 +163,10 @@ class WaypointRewarder:
         return _Path.of(waypoints, width_factor)
 
     def _retargeted(self, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        demo = self.waypoints
-        goal = demo[-1]
-        span = demo[0] - goal
-        mapped = np.abs(span) > self.initial_thresholds[-1]  # the demo moves this feature from start to goal
-        stretch = np.divide(start - goal, span, out=np.ones_like(span), where=mapped)
-        path_length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(demo, axis=0), axis=1))])
-        progress = path_length / path_length[-1] if path_length[-1] > 0 else np.linspace(0.0, 1.0, len(demo))
+        demo, goal, mapped = self.waypoints, self.waypoints[-1], self._mapped
+        stretch = np.divide(start - goal, self._span, out=np.ones_like(self._span), where=mapped)
         affine = goal + (demo - goal) * stretch
-        shifted = demo + np.outer(1.0 - progress, start - demo[0])
+        shifted = demo + np.outer(1.0 - self._progress, start - demo[0])
         return np.where(mapped, affine, shifted), np.where(mapped, np.maximum(1.0, np.abs(stretch)), 1.0)
 
     def retargeted_waypoints(self, start_features: np.ndarray) -> np.ndarray:
