@@ -46,6 +46,7 @@ def test_unknown_method_and_wrong_algo_or_demo_count_are_refused_with_the_fix():
         (dict(target="reward", algo="tqc", seed=3), "door-open__wayex-reward-tqc-ds0.5-fc0.8__s3"),
         (dict(algo="crossq"), "door-open__wayex-bound-crossq-ds0.5-fc0.8__s0"),
         (dict(retarget=True, algo="tqc"), "door-open__wayex-bound-retarget-tqc-ds0.5-fc0.8__s0"),
+        (dict(mc_bound=True, retarget=True), "door-open__wayex-bound-mc-retarget-ds0.5-fc0.8__s0"),
         (dict(method="sac-mcac", demos=1), "door-open__sac-mcac-d1__s0"),
         (dict(method="her", seed=1), "door-open__her__s1"),
         (dict(method="sac-sparse", demo_starts=0.25), "door-open__sac-sparse-ds0.25__s0"),
@@ -72,6 +73,15 @@ def test_retarget_needs_waypoints_to_carry_over():
     assert resolve_config().reward.retarget is False  # the recipe scores against the demo's own states
     with pytest.raises(ConfigError, match="--retarget .* sac-sparse has none"):
         resolve_config(method="sac-sparse", retarget=True)
+
+
+def test_the_mc_bound_needs_waypoints_and_the_target_bound():
+    assert resolve_config(mc_bound=True).target.mc_bound is True
+    assert resolve_config().target.mc_bound is False and resolve_config(preset="paper").target.mc_bound is False
+    with pytest.raises(ConfigError, match="--mc-bound .* sac-sparse has none"):
+        resolve_config(method="sac-sparse", mc_bound=True)
+    with pytest.raises(ConfigError, match="--mc-bound .* the target paper is not in the units of a return"):
+        resolve_config(target="paper", mc_bound=True)
 
 
 def test_floor_on_advance_needs_a_floor_and_a_known_value():

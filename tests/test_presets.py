@@ -24,7 +24,7 @@ PAPER = {
     "observe_waypoints": False, "expansion": True, "expansion_window": 25, "expansion_min_success": 0.05,
     "expansion_sigma_step": 0.001, "expansion_sigma_unit": "absolute", "demo_starts": 0.0, "noise_color": 0.0,
     "batch_size": 2048, "target_entropy": None, "far_bootstrap": True, "floor_on": "every",
-    "retarget": False,
+    "retarget": False, "mc_bound": False,
 }
 
 
@@ -118,6 +118,12 @@ def test_a_version_2_file_from_before_floor_on_reads_as_the_floor_on_every_trans
     assert TrainConfig.from_dict(data).target.floor_on == "every"
     assert data == before  # the file's contents are read, not changed
     assert migrate(data)["target"]["floor_on"] == "every"
+
+
+def test_a_version_2_file_from_before_mc_bound_reads_as_no_mc_bound():
+    data = resolve_config(mc_bound=True).to_dict()
+    del data["target"]["mc_bound"]
+    assert TrainConfig.from_dict(data).target.mc_bound is False
 
 
 def test_a_version_2_file_from_before_retarget_reads_as_the_demo_s_own_states():

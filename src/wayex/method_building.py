@@ -82,6 +82,7 @@ def algorithm_kwargs(method: MethodSpec, config: TrainConfig, algo: str) -> dict
             waypoint_warmup_steps=config.target.warmup_steps,
             far_bootstrap=config.target.far_bootstrap,
             floor_on=config.target.floor_on,
+            mc_bound=config.target.mc_bound,
         )
     if method.monte_carlo_target:
         from wayex.algorithms.mcac import MCReturnReplayBuffer

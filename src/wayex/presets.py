@@ -65,6 +65,7 @@ PAPER_SETTINGS: dict[str, Any] = {
     "target": "paper",                    # Alg. 1: R = max(r, gamma * critic(s'))
     "waypoint_warmup_steps": 1000,        # §III-D: 1000 steps on r alone
     "floor_on": "every",                  # Alg. 1: every transition's target is the max
+    "mc_bound": False,                    # Alg. 1: no bound but the waypoint value
     "initial_threshold": 0.05,            # Eq. 2: no number in the paper; the library's reading (5 cm)
     "threshold_step_multiplier": 0.0,     # Eq. 2: one uniform threshold per waypoint
     "threshold_steps": "both",            # (unused with a multiplier of 0)

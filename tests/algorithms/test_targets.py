@@ -3,7 +3,7 @@ from __future__ import annotations
 import pytest
 import torch as th
 
-from wayex.algorithms.targets import FloorOn, TargetMode, waypoint_floor, wayex_target
+from wayex.algorithms.targets import FloorOn, TargetMode, terminated_return_bound, waypoint_floor, wayex_target
 
 
 def batch():
@@ -131,3 +131,15 @@ def test_floor_on_advance_says_what_it_needs():
             wayex_target(mode, warming_up=False, floor_on="advance", waypoint_advanced=th.ones(4, 1), **batch())
     with pytest.raises(ValueError):
         wayex_target(TargetMode.BOUND, warming_up=False, floor_on="sometimes", **batch())
+
+
+def test_the_terminated_return_bound_lifts_only_what_a_finished_successful_episode_earned():
+    target = th.tensor([[-5.0, -6.0], [-5.0, -5.0], [-5.0, -5.0], [-5.0, -5.0]])  # (B, N): quantiles too
+    bounded = terminated_return_bound(
+        target,
+        mc_returns=th.tensor([[-2.0], [-2.0], [-2.0], [-9.0]]),
+        # row 0 terminated; row 1 was truncated; row 2 has not ended; row 3 terminated below its target
+        tail_discounts=th.tensor([[0.0], [0.81], [0.0], [0.0]]),
+        mc_valid=th.tensor([[1.0], [1.0], [0.0], [1.0]]),
+    )
+    th.testing.assert_close(bounded, th.tensor([[-2.0, -2.0], [-5.0, -5.0], [-5.0, -5.0], [-5.0, -5.0]]))

@@ -21,8 +21,11 @@ from wayex.algorithms import (
     WayExSAC,
     WayExTD3,
     WayExTQC,
+    WaypointMCReturnReplayBuffer,
+    WaypointMCReturnReplayBufferSamples,
     WaypointReplayBuffer,
     WaypointReplayBufferSamples,
+    terminated_return_bound,
     waypoint_floor,
     wayex_target,
 )
@@ -273,3 +276,67 @@ def test_with_the_floor_out_of_reach_each_algorithm_is_its_sb3_parent(cls, paren
         params.append([p.detach().clone() for p in model.policy.parameters()])
     for ours, theirs in zip(*params):
         assert th.equal(ours, theirs)
+
+
+MC_COLUMNS = dict(
+    # row 0's episode succeeded, its return above the target; row 1's was truncated (no bound, however
+    # high); row 2's has not ended; row 3's succeeded with a return below the target
+    mc_returns=th.tensor([[-1.0], [5.0], [5.0], [-50.0]]),
+    tail_discounts=th.tensor([[0.0], [0.5], [0.0], [0.0]]),
+    tail_observations=th.zeros(4, 2),
+    mc_valid=th.tensor([[1.0], [1.0], [0.0], [1.0]]),
+)
+
+
+@pytest.mark.parametrize("cls", ALGORITHMS, ids=lambda c: c.__name__)
+def test_the_mc_bound_lifts_every_algorithms_target_to_a_successful_episodes_return(cls, point_env, point_demo_states, monkeypatch, tmp_path):
+    env = make_env(point_env, point_demo_states)
+    model, _, targets = fixed_model(cls, env, monkeypatch, waypoint_warmup_steps=0, mc_bound=True)
+    assert isinstance(model.replay_buffer, WaypointMCReturnReplayBuffer) and model.replay_buffer.gamma == GAMMA
+    batch = WaypointMCReturnReplayBufferSamples(**BATCH, **MC_COLUMNS)
+    monkeypatch.setattr(model.replay_buffer, "sample", lambda batch_size, env=None: batch)
+    th.manual_seed(123)
+    next_values = expected_next_values(model, batch)
+    columns = {k: v for k, v in BATCH.items() if k not in ("observations", "actions", "next_observations", "discounts")}
+    plain = wayex_target("bound", discounts=GAMMA, next_values=next_values, warming_up=False, **columns)
+    plain = plain.expand_as(next_values)
+    expected = terminated_return_bound(plain, **{k: MC_COLUMNS[k] for k in ("mc_returns", "tail_discounts", "mc_valid")})
+    th.manual_seed(123)
+    model.train(gradient_steps=1, batch_size=4)
+    th.testing.assert_close(targets[0], expected)
+    assert th.all(expected[0] == -1.0) and th.equal(expected[1:], plain[1:])  # only row 0 is lifted
+    assert model.logger.name_to_value["wayex/mc_active_fraction"] == pytest.approx(0.25)
+    model.save(tmp_path / "model.zip")
+    loaded = cls.load(tmp_path / "model.zip", device="cpu")
+    assert loaded.mc_bound is True and loaded.replay_buffer_class is WaypointMCReturnReplayBuffer
+    with pytest.raises(ValueError, match="mc_bound"):
+        make_model(cls, env, target_mode="paper", mc_bound=True)
+    with pytest.raises(ValueError, match="needs a WaypointMCReturnReplayBuffer"):
+        make_model(cls, env, mc_bound=True, replay_buffer_class=WaypointReplayBuffer)
+
+
+def test_the_mc_bound_waits_for_the_warm_up(point_env, point_demo_states, monkeypatch):
+    env = make_env(point_env, point_demo_states)
+    model, _, targets = fixed_model(WayExSAC, env, monkeypatch, waypoint_warmup_steps=1, mc_bound=True)
+    batch = WaypointMCReturnReplayBufferSamples(**BATCH, **MC_COLUMNS)
+    monkeypatch.setattr(model.replay_buffer, "sample", lambda batch_size, env=None: batch)
+    model.train(gradient_steps=1, batch_size=4)
+    th.testing.assert_close(targets[0], floor_of("bound"))
+    assert "wayex/mc_active_fraction" not in model.logger.name_to_value
+
+
+def test_a_run_with_the_mc_bound_stores_the_returns_of_its_episodes(point_env, point_demo_states):
+    env = make_env(point_env, point_demo_states)
+    model = make_model(WayExSAC, env, waypoint_warmup_steps=50, mc_bound=True)
+    model.learn(200)
+    buffer = model.replay_buffer
+    assert buffer.mc_valid[: buffer.pos].mean() > 0.5  # the point env's episodes last at most 20 steps
+    assert 0.0 <= model.logger.name_to_value["wayex/mc_active_fraction"] <= 1.0
+    # a plain WaypointReplayBuffer sample is refused once the bound is on
+    plain = WaypointReplayBuffer(8, env.observation_space, env.action_space, device="cpu")
+    obs = np.zeros((1, 2), dtype=np.float32)
+    plain.add(obs, obs, np.zeros((1, 2)), np.array([-1.0]), np.array([False]),
+              [{"waypoint_value": -1.0, "waypoint_value_prev": -1.0, "waypoint_proximal": True, "waypoint_advanced": False}])
+    model.replay_buffer = plain
+    with pytest.raises(TypeError, match="needs WaypointMCReturnReplayBuffer samples, got WaypointReplayBufferSamples"):
+        model.train(gradient_steps=1, batch_size=1)

@@ -165,6 +165,13 @@ def test_a_run_with_the_demo_retargeted_trains_with_it_and_says_so(tmp_path):
     assert load_run(result.run_dir)[0].reward.retarget
 
 
+def test_a_run_with_the_mc_bound_trains_with_it_and_says_so(tmp_path):
+    result = train(resolve_config(out=str(tmp_path / "run"), mc_bound=True, **{**TINY, "steps": 200, "eval_freq": 200}))
+    assert yaml.safe_load((result.run_dir / "config.yaml").read_text())["target"]["mc_bound"] is True
+    model = WayExSAC.load(result.run_dir / "model.zip", device="cpu")
+    assert model.mc_bound is True
+
+
 def test_same_seed_same_run(tmp_path):
     first = train(resolve_config(out=str(tmp_path / "a"), **{**TINY, "steps": 200, "eval_freq": 200}))
     second = train(resolve_config(out=str(tmp_path / "b"), **{**TINY, "steps": 200, "eval_freq": 200}))

@@ -79,14 +79,22 @@ class WaypointReplayBuffer(ReplayBuffer):
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> WaypointReplayBufferSamples:
         env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
         base = transition_samples(self, batch_inds, env_indices, env)
-        return WaypointReplayBufferSamples(
-            *base,
-            # fancy indexing has already copied: hand the fresh arrays over without a second copy
-            waypoint_values=self.to_torch(self.waypoint_values[batch_inds, env_indices].reshape(-1, 1), copy=False),
-            waypoint_values_prev=self.to_torch(self.waypoint_values_prev[batch_inds, env_indices].reshape(-1, 1), copy=False),
-            waypoint_proximal=self.to_torch(self.waypoint_proximal[batch_inds, env_indices].reshape(-1, 1), copy=False),
-            waypoint_advanced=self.to_torch(self.waypoint_advanced[batch_inds, env_indices].reshape(-1, 1), copy=False),
-        )
+        return WaypointReplayBufferSamples(*base, **self._waypoint_columns(batch_inds, env_indices))
+
+    def _waypoint_columns(self, batch_inds: np.ndarray, env_indices: np.ndarray) -> dict[str, th.Tensor]:
+        """The waypoint fields of :class:`WaypointReplayBufferSamples` for the given (step, env) cells.
+
+        :param batch_inds: sampled steps.
+        :param env_indices: the env of each sampled step.
+        """
+        cells = (batch_inds, env_indices)
+        # fancy indexing has already copied: hand the fresh arrays over without a second copy
+        return {
+            "waypoint_values": self.to_torch(self.waypoint_values[cells].reshape(-1, 1), copy=False),
+            "waypoint_values_prev": self.to_torch(self.waypoint_values_prev[cells].reshape(-1, 1), copy=False),
+            "waypoint_proximal": self.to_torch(self.waypoint_proximal[cells].reshape(-1, 1), copy=False),
+            "waypoint_advanced": self.to_torch(self.waypoint_advanced[cells].reshape(-1, 1), copy=False),
+        }
 
 
 def transition_samples(

@@ -159,19 +159,28 @@ class MCReturnReplayBuffer(ReplayBuffer):
         self._pending_next_obs[env] = None
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> MCReturnReplayBufferSamples:
+        env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
+        return MCReturnReplayBufferSamples(
+            *transition_samples(self, batch_inds, env_indices, env), **self._mc_columns(batch_inds, env_indices, env)
+        )
+
+    def _mc_columns(self, batch_inds: np.ndarray, env_indices: np.ndarray, env: VecNormalize | None) -> dict[str, th.Tensor]:
+        """The Monte-Carlo fields of :class:`MCReturnReplayBufferSamples` for the given (step, env) cells.
+
+        :param batch_inds: sampled steps.
+        :param env_indices: the env of each sampled step (the same cells as the rest of the transition).
+        :param env: the VecNormalize to apply to the tail observations, if any.
+        """
         if env is not None and env.norm_reward:
             # the returns are sums of raw rewards: SB3's clipped, per-reward normalisation cannot be applied to them
             raise ValueError("MCReturnReplayBuffer does not support VecNormalize(norm_reward=True)")
-        env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
-        # the MC columns come from the same (step, env) cells as the rest of the transition
         cells = (batch_inds, env_indices)
-        return MCReturnReplayBufferSamples(
-            *transition_samples(self, batch_inds, env_indices, env),
-            mc_returns=self.to_torch(self.mc_returns[cells].reshape(-1, 1)),
-            tail_discounts=self.to_torch(self.tail_discounts[cells].reshape(-1, 1)),
-            tail_observations=self.to_torch(self._normalize_obs(self.tail_observations[batch_inds, env_indices, :], env)),
-            mc_valid=self.to_torch(self.mc_valid[cells].reshape(-1, 1)),
-        )
+        return {
+            "mc_returns": self.to_torch(self.mc_returns[cells].reshape(-1, 1)),
+            "tail_discounts": self.to_torch(self.tail_discounts[cells].reshape(-1, 1)),
+            "tail_observations": self.to_torch(self._normalize_obs(self.tail_observations[batch_inds, env_indices, :], env)),
+            "mc_valid": self.to_torch(self.mc_valid[cells].reshape(-1, 1)),
+        }
 
 
 def mcac_target(

@@ -184,3 +184,29 @@ def _reward_reading_target(
         reward = th.where(far, th.maximum(waypoint_values, discounts * next_values), waypoint_values)
     reward = (1.0 - dones) * reward
     return (1.0 - discounts) * reward + (1.0 - dones) * discounts * next_values
+
+
+def terminated_return_bound(
+    target: th.Tensor,
+    *,
+    mc_returns: th.Tensor,
+    tail_discounts: th.Tensor,
+    mc_valid: th.Tensor,
+) -> th.Tensor:
+    """``max(target, G_t)`` where the transition's own episode ended by a true termination, else ``target``.
+
+    MCAC's bound (Wilcox et al. 2022) on the agent's own episodes, without the demo's actions and
+    without MCAC's bootstrapped tail: only an episode that ended by a true termination (on the
+    wayex tasks, a success) has a return-to-go G_t that is the discounted sum of rewards actually
+    earned to the end, a sound lower bound of Q(s_t, a_t) for the behaviour that earned it. A truncated episode's bound would need
+    V'(s_L) from the critic, which the waypoint floor already lifts; so it is left to the
+    Bellman target.
+
+    :param target: the WayEx target, shape (B, 1) or (B, N).
+    :param mc_returns: G_t of each transition's episode, shape (B, 1).
+    :param tail_discounts: 0 where the episode terminated (gamma^(L-t) where it was truncated), shape (B, 1).
+    :param mc_valid: 1 where the episode has ended, shape (B, 1).
+    """
+    terminated = (mc_valid > 0) & (tail_discounts == 0)
+    return th.where(terminated, th.maximum(target, mc_returns), target)
+

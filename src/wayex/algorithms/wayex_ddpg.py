@@ -31,6 +31,8 @@ class WayExDDPG(WayExTD3):
         ``bound`` and ``paper``, off for ``reward``, where the far max makes the critic drift.
     :param floor_on: ``every`` (the paper) or ``advance``: which transitions the waypoint floor bounds
         (see :class:`~wayex.algorithms.targets.FloorOn`).
+    :param mc_bound: also bound the target by the return of the transition's own episode where it
+        ended in a success (see :class:`~wayex.algorithms.wayex_base.WayExMixin`).
     :param _init_setup_model: whether to build the networks now (SB3's ``load`` builds them later).
     :param kwargs: every other DDPG argument; ``policy_delay``, ``target_policy_noise`` and
         ``target_noise_clip`` are fixed by DDPG (use :class:`WayExTD3` to set them).

@@ -34,6 +34,8 @@ class WayExTD3(WayExMixin, ActorCriticUpdate, TD3):
         critic (the paper) or learn the far value alone (see :func:`wayex_target`).
     :param floor_on: ``every`` (the paper) or ``advance``: which transitions the waypoint floor bounds
         (see :class:`~wayex.algorithms.targets.FloorOn`).
+    :param mc_bound: also bound the target by the return of the transition's own episode where it
+        ended in a success (see :class:`~wayex.algorithms.wayex_base.WayExMixin`).
     :param kwargs: every other TD3 argument.
     """
 

@@ -167,6 +167,8 @@ class TargetSettings:
     """Which transitions the waypoint floor bounds: every (the paper) or advance, only those into a box beyond every box the episode had been in (not in the paper; the others learn the plain Bellman target); docs/design.md."""
     warmup_steps: int = 1000
     """Updates on the waypoint floor alone before the critic's bootstrap enters the target (Alg. 1: 1000)."""
+    mc_bound: bool = False
+    """Also bound the target by the discounted return of the transition's own episode where that episode ended in a success (MCAC's bound on the agent's own episodes, no demo actions; not in the paper; needs the target bound); docs/design.md."""
 
     def __post_init__(self) -> None:
         if self.kind not in ("bound", "paper", "reward"):
@@ -178,6 +180,9 @@ class TargetSettings:
                              "would learn without its step cost where the floor is off: use the target bound, or floor_on every")
         if self.warmup_steps < 0:
             raise ValueError(f"warmup_steps must be >= 0, got {self.warmup_steps}")
+        if self.mc_bound and self.kind != "bound":
+            raise ValueError(f"mc_bound bounds the target bound by an episode's return; the target {self.kind} is not in "
+                             "the units of a return: use the target bound, or no mc_bound")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -358,8 +363,9 @@ class TrainConfig:
     def run_name(self) -> str:
         """Deterministic name: ``<task>__<method tag>__s<seed>``.
 
-        The tag is ``wayex-<target>[-advance][-retarget][-<algo>]`` for WayEx (``-advance`` with
-        the floor on advances only, ``-retarget`` with the demo retargeted, the algorithm only when not SAC),
+        The tag is ``wayex-<target>[-advance][-mc][-retarget][-<algo>]`` for WayEx (``-advance`` with
+        the floor on advances only, ``-mc`` with the Monte-Carlo bound, ``-retarget`` with the demo
+        retargeted, the algorithm only when not SAC),
         ``<method>-d<demos>`` for the methods that learn from demo transitions, the method otherwise,
         and ends in ``-ds<p>`` with demo starts, ``-fs<p>`` with a share of full-distribution
         episodes and ``-fc<p>`` with the forward curriculum, so that runs with and without a
@@ -370,7 +376,7 @@ class TrainConfig:
         method = get_method(self.method)
         if method.uses_waypoints:
             tag = f"wayex-{self.target.kind}" + ("-advance" if self.target.floor_on == "advance" else "") + \
-                ("-retarget" if self.reward.retarget else "") + ("" if self.agent.algo == "sac" else f"-{self.agent.algo}")
+                ("-mc" if self.target.mc_bound else "") + ("-retarget" if self.reward.retarget else "") + ("" if self.agent.algo == "sac" else f"-{self.agent.algo}")
         elif method.learns_from_demo_transitions:
             tag = f"{self.method}-d{self.demo.count}"
         else:

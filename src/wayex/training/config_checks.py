@@ -78,6 +78,9 @@ def check_train_config(config: TrainConfig) -> None:
     if config.target.floor_on != "every" and not method.uses_waypoints:
         raise ConfigError(f"--floor-on {config.target.floor_on} gates the waypoint floor, and {config.method} has none "
                           "(use --method wayex)")
+    if config.target.mc_bound and not method.uses_waypoints:
+        raise ConfigError(f"--mc-bound adds a bound to WayEx's waypoint target, and {config.method} has none "
+                          "(use --method wayex, or --method sac-mcac for MCAC with the demo's actions)")
     if config.reward.retarget and not method.uses_waypoints:
         raise ConfigError(f"--retarget carries the demo's waypoints over to each episode's start, and {config.method} "
                           "has none (use --method wayex)")

@@ -23,7 +23,7 @@ VERSION_1_DEFAULTS: dict[str, Any] = {
     "threshold_growth": 0.001, "misses_before_growth": 10, "growth_window": 5, "max_threshold_growth": 1.0,
     "near_value_slope": 5.0, "near_value_radius": None, "near_window": None, "near_beyond_window": "far",
     "inside_value_slope": 0.0, "inside_progress": 0.0, "observe_waypoints": None, "feature_scale": None,
-    "retarget": False,
+    "retarget": False, "mc_bound": False,
     "expansion": True, "expansion_window": 25, "expansion_min_success": 0.05, "expansion_sigma_step": 0.001,
     "expansion_sigma_unit": "absolute", "expansion_full_share": 0.0, "demo_starts": 0.0, "demo_start_step": 5,
     "demo_start_window": 10, "demo_start_min_success": 0.2, "demo_start_target_entropy": None, "forward_share": 0.0,
@@ -39,7 +39,9 @@ SETTINGS_BEFORE_THEY_EXISTED: dict[str, Any] = {
 }
 """What a version-1 run did where its config.yaml predates an option (0.1.0's behaviour)."""
 
-ADDED_TO_VERSION_2: dict[tuple[str, ...], Any] = {("target", "floor_on"): "every", ("reward", "retarget"): False}
+ADDED_TO_VERSION_2: dict[tuple[str, ...], Any] = {
+    ("target", "floor_on"): "every", ("reward", "retarget"): False, ("target", "mc_bound"): False,
+}
 """Settings added to version 2's layout after its first files were written, each at what a run
 whose file lacks it trained with (the behaviour from before the setting existed)."""
 

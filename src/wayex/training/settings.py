@@ -29,7 +29,7 @@ SETTINGS: dict[str, tuple[str, ...]] = {
     "task": ("task",), "method": ("method",), "preset": ("preset",), "seed": ("seed",), "steps": ("steps",),
     "demos": ("demo", "count"), "demo": ("demo", "path"), "demo_index": ("demo", "index"), "demo_seed": ("demo", "seed"),
     "target": ("target", "kind"), "far_bootstrap": ("target", "far_bootstrap"),
-    "floor_on": ("target", "floor_on"),
+    "floor_on": ("target", "floor_on"), "mc_bound": ("target", "mc_bound"),
     "waypoint_warmup_steps": ("target", "warmup_steps"),
     "initial_threshold": ("reward", "initial_threshold"), "threshold_step_multiplier": ("reward", "step_multiplier"),
     "threshold_steps": ("reward", "threshold_steps"), "feature_scale": ("reward", "feature_scale"),
