@@ -466,6 +466,7 @@ SPARSE_FORWARD_DEMO_STARTS = ("`wayex train door-open --method sac-sparse --demo
                               "(SAC (S), the control: the same curricula and demo, no waypoint reward)")
 MCAC_FORWARD_DEMO_STARTS = ("`wayex train door-open --method sac-mcac --demo-starts 0.5 --forward-share 0.8 --torch-threads 1` "
                             "(SAC + MCAC, a control that reads the demo's actions: the same curricula and demo)")
+FORWARD_DEMO_STARTS_MC = "`wayex train door-open --demo-starts 0.5 --forward-share 0.8 --mc-bound --torch-threads 1`"
 AWAC_FORWARD_DEMO_STARTS = ("`wayex train door-open --method awac --demo-starts 0.5 --forward-share 0.8 --torch-threads 1` "
                             "(AWAC, a control that reads the demo's actions: 25k pre-training steps on it, the same curricula)")
 
@@ -476,6 +477,7 @@ def full_distribution_runs() -> list[tuple[str, str, str]]:
                 (FULL_SHARE_ONE, "door_open_full1_s{}"), (FORWARD, "door_open_fc08_s{}"),
                 (FORWARD_DEMO_STARTS, "door_open_ds05fc08_s{}"), (FORWARD_DEMO_STARTS_NO_FAR, "door_open_ds05fc08_nofar_s{}"),
                 (FORWARD_DEMO_STARTS_ADVANCE, "door_open_ds05fc08_advance_s{}"),
+                (FORWARD_DEMO_STARTS_MC, "door_open_ds05fc08_mc_s{}"),
                 (SPARSE_FORWARD_DEMO_STARTS, "door_open_sac_sparse_ds05fc08_s{}"),
                 (MCAC_FORWARD_DEMO_STARTS, "door_open_sac_mcac_ds05fc08_s{}"),
                 (AWAC_FORWARD_DEMO_STARTS, "door_open_awac_ds05fc08_s{}")]
@@ -487,18 +489,29 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
     """(configuration, seed, evaluations.csv) of the committed runs of RFCL's two curricula
     (``--demo-starts 0.5 --forward-share 0.8``, the ``wayex`` preset otherwise, its task's own
     settings included) on ``task``, with the floor on every transition and then on advances only
-    (``--floor-on advance``), each without and with the demo retargeted (``--retarget``).
+    (``--floor-on advance``), each without and with the demo retargeted (``--retarget``) and
+    with the Monte-Carlo bound (``--mc-bound``); then the task's controls on the same curricula
+    (:data:`CURRICULA_CONTROLS`).
 
     :param task: a task other than door-open (whose runs are in :func:`full_distribution_runs`).
     """
     folder = task.replace("-", "_") + "_ds05fc08{}_s{}"
     rows = []
     for option, suffix in (("", ""), (" --retarget", "_retarget"), (" --floor-on advance", "_advance"),
-                           (" --floor-on advance --retarget", "_advance_retarget")):
+                           (" --floor-on advance --retarget", "_advance_retarget"),
+                           (" --floor-on advance --mc-bound", "_advance_mc")):
         config = f"`wayex train {task} --demo-starts 0.5 --forward-share 0.8{option} --torch-threads 1`"
         rows += [(config, str(s), f"{folder.format(suffix, s)}/evaluations.csv") for s in (0, 1, 2)
                  if (RESULTS / folder.format(suffix, s) / "evaluations.csv").is_file()]
+    for name, pattern in CURRICULA_CONTROLS.get(task, ()):
+        config = f"`wayex train {task} --method {name} --demo-starts 0.5 --forward-share 0.8 --torch-threads 1` (a control)"
+        rows += [(config, str(s), f"{pattern.format(s)}/evaluations.csv") for s in (0, 1, 2)
+                 if (RESULTS / pattern.format(s) / "evaluations.csv").is_file()]
     return rows
+
+
+CURRICULA_CONTROLS = {"pick-and-place": (("her", "pick_and_place_her_ds05fc08_s{}"),)}
+"""Per task other than door-open: the baselines run on the recipe's curricula and demos (method, folders' pattern)."""
 
 
 RECIPE = "--demo-starts 0.5 --forward-share 0.8 --floor-on advance"
@@ -514,7 +527,8 @@ HEADLINE_BUDGET = 200_000
 HEADLINE_CONTROLS = {"door-open": (("SAC (S) + the curricula", "door_open_sac_sparse_ds05fc08_s{}"),
                                    ("SAC + MCAC (the demo's actions) + the curricula", "door_open_sac_mcac_ds05fc08_s{}"),
                                    ("AWAC (the demo's actions) + the curricula", "door_open_awac_ds05fc08_s{}")),
-                     "rs-door": (("SAC (S) + the curricula", "rs_door_sac_sparse_ds05fc08_s{}"),)}
+                     "rs-door": (("SAC (S) + the curricula", "rs_door_sac_sparse_ds05fc08_s{}"),),
+                     "pick-and-place": (("HER + the curricula", "pick_and_place_her_ds05fc08_s{}"),)}
 """Per task: the controls on the same demos and curricula, each with its folders' pattern."""
 
 HEADLINE_HEADER = ["task", "bar, full distribution", "seeds run", "seeds at the bar within 200k", "steps to the bar, full distribution",
