@@ -3,7 +3,7 @@ task: door-open
 method: wayex
 preset: wayex
 seed: 0
-steps: 100000
+steps: 130000
 demo:
   path: null
   count: 1

@@ -3,7 +3,7 @@ task: door-open
 method: wayex
 preset: wayex
 seed: 2
-steps: 100000
+steps: 150000
 demo:
   path: null
   count: 1
