@@ -490,7 +490,8 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
     (``--demo-starts 0.5 --forward-share 0.8``, the ``wayex`` preset otherwise, its task's own
     settings included) on ``task``, with the floor on every transition and then on advances only
     (``--floor-on advance``), each without and with the demo retargeted (``--retarget``) and
-    with the Monte-Carlo bound (``--mc-bound``); then the task's controls on the same curricula
+    with the Monte-Carlo bound (``--mc-bound``), and without the task's own settings
+    (``--no-task-defaults``); then the task's controls on the same curricula
     (:data:`CURRICULA_CONTROLS`).
 
     :param task: a task other than door-open (whose runs are in :func:`full_distribution_runs`).
@@ -499,7 +500,8 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
     rows = []
     for option, suffix in (("", ""), (" --retarget", "_retarget"), (" --floor-on advance", "_advance"),
                            (" --floor-on advance --retarget", "_advance_retarget"),
-                           (" --floor-on advance --mc-bound", "_advance_mc")):
+                           (" --floor-on advance --mc-bound", "_advance_mc"),
+                           (" --floor-on advance --no-task-defaults", "_advance_notask")):
         config = f"`wayex train {task} --demo-starts 0.5 --forward-share 0.8{option} --torch-threads 1`"
         rows += [(config, str(s), f"{folder.format(suffix, s)}/evaluations.csv") for s in (0, 1, 2)
                  if (RESULTS / folder.format(suffix, s) / "evaluations.csv").is_file()]
@@ -593,6 +595,48 @@ def headline_table() -> str:
     return "\n".join(lines)
 
 
+MC_BOUND_HEADER = ["task", "seed", "common span", "steps to the bar, full distribution: without / with",
+                   "best full distribution: without / with", "mean full distribution over the span: without / with",
+                   "steps to 80 % at the demo: without / with", "files"]
+
+
+def mc_bound_pairs() -> list[tuple[str, int, str, str]]:
+    """(task, seed, folder without, folder with) of every committed pair of a recipe run and the
+    same run with ``--mc-bound`` (the same seed, demo and options otherwise)."""
+    pairs = []
+    for task in HEADLINE_BARS:
+        without = recipe_folder(task)
+        with_bound = without.replace("_s{}", "_mc_s{}")
+        pairs += [(task, s, without.format(s), with_bound.format(s)) for s in (0, 1, 2)
+                  if all((RESULTS / f.format(s) / "evaluations.csv").is_file() for f in (without, with_bound))]
+    return pairs
+
+
+def mc_bound_table() -> str:
+    """The recipe against the recipe with ``--mc-bound``, seed by seed, over the steps both runs
+    of a pair evaluated (the first evaluation at or past the bar, the best, the mean; the bar is
+    :data:`HEADLINE_BARS`' of the task)."""
+    lines = ["| " + " | ".join(MC_BOUND_HEADER) + " |", "|" + "---|" * len(MC_BOUND_HEADER)]
+    for task, seed, without, with_bound in mc_bound_pairs():
+        runs = [read_evaluations(RESULTS / f / "evaluations.csv") for f in (without, with_bound)]
+        span = min(r[-1]["timesteps"] for r in runs)
+        runs = [[row for row in r if row["timesteps"] <= span] for r in runs]
+        bar = HEADLINE_BARS[task]
+
+        def first(rows: list[dict], column: str, level: float) -> str:
+            hit = next((row for row in rows if row[column] >= level), None)
+            return k(hit["timesteps"]) if hit else "not reached"
+
+        full = [[row["success_full"] for row in r] for r in runs]
+        lines.append("| " + " | ".join([
+            task, str(seed), f"0-{k(span)}", " / ".join(first(r, "success_full", bar) for r in runs),
+            " / ".join(f"{max(f):.2f}" for f in full), " / ".join(f"{sum(f) / len(f):.2f}" for f in full),
+            " / ".join(first(r, "success_demo", 0.8) for r in runs),
+            ", ".join(f"[{f}]({LINK_PREFIX}{f}/)" for f in (without, with_bound)),
+        ]) + " |")
+    return "\n".join(lines)
+
+
 BRANCH_HEADER = ["seed", "from", "changed", "to", "full distribution: mean / min / last", "evaluations >= 0.8 full",
                  "at the demo: mean / last", "furthest box entered at the demo: mean", "files"]
 
@@ -654,6 +698,7 @@ def blocks() -> dict[str, str]:
     return {
         "headline": headline_table(),
         "full-distribution": full_distribution_table(full_distribution_runs()),
+        "mc-bound": mc_bound_table(),
         "door-open-branches": door_open_branches(),
         "door-open": table(door_open()),
         "door-open-controls": control_table(door_open_controls()),

@@ -113,3 +113,19 @@ def test_the_headline_row_names_every_control_that_has_runs(tmp_path, monkeypatc
         "SAC (S) + the curricula: seed 0 0.00 / 0.00 (5k); SAC + MCAC (the demo's actions) + the curricula: seed 1 0.90 / 0.90 (10k)"
     )
     assert tables.headline_row("rs-lift")[8] == "not measured"
+
+
+def test_the_mc_bound_table_pairs_each_recipe_run_with_its_bound_run_over_their_common_span(tmp_path, monkeypatch):
+    tables = _load("results_tables")
+    monkeypatch.setattr(tables, "RESULTS", tmp_path)
+    columns = "timesteps,success_demo,success_sigma,success_full,mean_return,sigma,wall_time\n"
+    runs = {"rs_lift_ds05fc08_advance_s0": ["5000,0.0,0,0.1,-50,0,60", "10000,0.9,0,0.3,-20,0,120", "15000,1.0,0,0.9,-20,0,180"],
+            "rs_lift_ds05fc08_advance_mc_s0": ["5000,0.8,0,0.6,-50,0,60", "10000,0.3,0,0.2,-50,0,120"],
+            "rs_lift_ds05fc08_advance_mc_s1": ["5000,0.8,0,0.6,-50,0,60"]}  # no run without the bound: no pair
+    for folder, rows in runs.items():
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "evaluations.csv").write_text(columns + "\n".join(rows) + "\n")
+    assert tables.mc_bound_pairs() == [("rs-lift", 0, "rs_lift_ds05fc08_advance_s0", "rs_lift_ds05fc08_advance_mc_s0")]
+    row = tables.mc_bound_table().splitlines()[2].split(" | ")
+    # the run without the bound reached 0.9 at 15k, past the span the pair shares
+    assert row[:7] == ["| rs-lift", "0", "0-10k", "not reached / 5k", "0.30 / 0.60", "0.20 / 0.40", "10k / 5k"]

@@ -3,7 +3,7 @@ task: rs-lift
 method: wayex
 preset: wayex
 seed: 0
-steps: 60000
+steps: 200000
 demo:
   path: null
   count: 1
@@ -15,6 +15,7 @@ reward:
   threshold_steps: next
   feature_scale: null
   observe_waypoints: true
+  retarget: false
   growth: null
   near:
     slope: 5.0
@@ -29,6 +30,7 @@ target:
   far_bootstrap: true
   floor_on: advance
   warmup_steps: 1000
+  mc_bound: false
 expansion:
   window_episodes: 25
   min_success_rate: 0.05
@@ -76,6 +78,6 @@ eval:
 run:
   out: runs/rs_lift_ds05fc08_advance_s0
   checkpoint_freq: null
-  keep_checkpoint: false
+  keep_checkpoint: true
   progress: false
 extra: {}
