@@ -548,6 +548,21 @@ def recipe_folder(task: str) -> str:
     return task.replace("-", "_") + f"_ds05fc08{floor}_s{{}}"
 
 
+def first_row(rows: list[dict], column: str, level: float) -> dict | None:
+    """The first evaluation row whose ``column`` is at least ``level``, else None.
+
+    :param rows: ``evaluations.csv`` rows, in step order (:func:`read_evaluations`).
+    :param column: a success column (``success_full``, ``success_demo``).
+    :param level: the success it must reach.
+    """
+    return next((row for row in rows if row[column] >= level), None)
+
+
+def _step_reached(rows: list[dict], column: str, level: float) -> str:
+    hit = first_row(rows, column, level)
+    return k(hit["timesteps"]) if hit else "not reached"
+
+
 def _per_seed(cells: list[str]) -> str:
     return " / ".join(cells)
 
@@ -576,8 +591,8 @@ def headline_row(task: str) -> list[str]:
     seeds_run = ", ".join(f.rsplit("_s", 1)[1] for f in folders)
     for folder in folders:
         evaluations = [r for r in read_evaluations(RESULTS / folder / "evaluations.csv") if r["timesteps"] <= HEADLINE_BUDGET]
-        hit = next((r for r in evaluations if r["success_full"] >= bar), None)
-        demo = next((r for r in evaluations if r["success_demo"] >= 0.8), None)
+        hit = first_row(evaluations, "success_full", bar)
+        demo = first_row(evaluations, "success_demo", 0.8)
         reached += hit is not None
         to_bar.append(k(hit["timesteps"]) if hit else f"not in {k(evaluations[-1]['timesteps'])}")
         to_demo.append(k(demo["timesteps"]) if demo else f"not in {k(evaluations[-1]['timesteps'])}")
@@ -621,17 +636,11 @@ def mc_bound_table() -> str:
         runs = [read_evaluations(RESULTS / f / "evaluations.csv") for f in (without, with_bound)]
         span = min(r[-1]["timesteps"] for r in runs)
         runs = [[row for row in r if row["timesteps"] <= span] for r in runs]
-        bar = HEADLINE_BARS[task]
-
-        def first(rows: list[dict], column: str, level: float) -> str:
-            hit = next((row for row in rows if row[column] >= level), None)
-            return k(hit["timesteps"]) if hit else "not reached"
-
         full = [[row["success_full"] for row in r] for r in runs]
         lines.append("| " + " | ".join([
-            task, str(seed), f"0-{k(span)}", " / ".join(first(r, "success_full", bar) for r in runs),
+            task, str(seed), f"0-{k(span)}", " / ".join(_step_reached(r, "success_full", HEADLINE_BARS[task]) for r in runs),
             " / ".join(f"{max(f):.2f}" for f in full), " / ".join(f"{sum(f) / len(f):.2f}" for f in full),
-            " / ".join(first(r, "success_demo", 0.8) for r in runs),
+            " / ".join(_step_reached(r, "success_demo", 0.8) for r in runs),
             ", ".join(f"[{f}]({LINK_PREFIX}{f}/)" for f in (without, with_bound)),
         ]) + " |")
     return "\n".join(lines)
