@@ -541,11 +541,14 @@ HEADLINE_HEADER = ["task", "bar, full distribution", "seeds run", "seeds at the 
 def recipe_folder(task: str) -> str:
     """The folders' pattern of a task's recipe runs (``{}``: the seed): ``_advance`` where
     ``wayex train TASK`` pays the floor on advances only (the recipe's), none where the task's own
-    settings keep it on every transition (door-open)."""
+    settings keep it on every transition (door-open); then ``_retarget`` where they retarget the
+    demo (pick-and-place)."""
     from wayex.training import resolve_config
 
-    floor = "_advance" if resolve_config(task=task).target.floor_on == "advance" else ""
-    return task.replace("-", "_") + f"_ds05fc08{floor}_s{{}}"
+    config = resolve_config(task=task)
+    floor = "_advance" if config.target.floor_on == "advance" else ""
+    retarget = "_retarget" if config.reward.retarget else ""
+    return task.replace("-", "_") + f"_ds05fc08{floor}{retarget}_s{{}}"
 
 
 def first_row(rows: list[dict], column: str, level: float) -> dict | None:

@@ -82,6 +82,7 @@ def test_the_headline_row_counts_the_seeds_that_reached_the_bar_within_the_budge
                        "10k / not in 10k / not in 100k", "0.50 (15k) / 0.55 (10k) / 0.00 (100k)", "2 / - / -"]
     assert tables.headline_row("assembly")[2] == "none yet with the recipe"
     assert tables.recipe_folder("rs-door") == "rs_door_ds05fc08_advance_s{}" and tables.recipe_folder("door-open") == "door_open_ds05fc08_s{}"
+    assert tables.recipe_folder("pick-and-place") == "pick_and_place_ds05fc08_advance_retarget_s{}"  # its own retargeting
 
 
 def test_retarget_coverage_counts_an_off_demo_episode_only_where_the_demo_is_carried_over_to_it(point_demo_states):

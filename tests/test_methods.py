@@ -121,6 +121,16 @@ def test_door_opens_floor_on_every_transition_is_its_own():
     assert resolve_config(task="rs-door").run_name == "rs-door__wayex-bound-advance-ds0.5-fc0.8__s0"
 
 
+def test_pick_and_places_retargeted_demo_is_its_own_and_for_wayex_only():
+    pick = resolve_settings(task="pick-and-place")
+    assert pick.config.reward.retarget and pick.sources["retarget"] == "task pick-and-place"
+    assert pick.config.run_name == "pick-and-place__wayex-bound-advance-retarget-ds0.5-fc0.8__s0"
+    assert not resolve_config(task="pick-and-place", task_defaults=False).reward.retarget  # the library's
+    assert not resolve_config(task="pick-and-place", retarget=False).reward.retarget  # given wins
+    assert not resolve_config(task="pick-and-place", preset="paper").reward.retarget  # the paper's waypoints
+    assert not resolve_config(task="pick-and-place", method="her").reward.retarget  # a baseline would refuse it
+
+
 def test_entropy_options_are_refused_where_there_is_no_entropy_term():
     with pytest.raises(ConfigError, match="apply to SAC, TQC and CrossQ"):
         resolve_config(algo="td3", target_entropy=0.0)

@@ -308,6 +308,21 @@ def test_a_tasks_entropy_settings_reach_only_runs_with_a_tuned_entropy_coefficie
         assert (config["demo_starts"], config["target_entropy"], config["demo_start_target_entropy"]) == (0.5, None, None), run
 
 
+def test_a_tasks_retargeting_reaches_only_the_methods_that_learn_from_waypoints(monkeypatch):
+    import dataclasses
+
+    import wayex.tasks
+
+    entry = wayex.tasks.get_task("door-open")
+    spec = dataclasses.replace(entry.spec, train_defaults={"retarget": True, "floor_on": "every"})
+    monkeypatch.setattr(wayex.tasks, "get_task", lambda task: dataclasses.replace(entry, spec=spec))
+    assert resolve_config(task="door-open").reward.retarget
+    assert resolve_config(task="door-open", algo="td3").reward.retarget  # WayEx on any algorithm
+    for method in ("sac-sparse", "sac-mcac", "awac"):  # each refuses --retarget given
+        config = resolve_config(task="door-open", method=method)
+        assert not config.reward.retarget and config.target.floor_on == "every", method
+
+
 def test_every_tasks_train_defaults_are_train_settings():
     from wayex.tasks import get_task, task_ids
 

@@ -83,8 +83,10 @@ def pick_and_place_spec() -> TaskSpec:
         # the waypoint before the grasp for 40k steps); at 0 it grasps but, the fingers moving
         # relative to where they are, one noisy step of a carry opens them and drops the block
         # (seed 1, its goal in the air). At -2 it grasps and carries: seeds 0 and 1 learn, seed 2
-        # at neither (docs/design.md, "pick-and-place")
-        train_defaults={"target_entropy": -2.0},
+        # at neither (docs/design.md, "pick-and-place"). Retargeted, the demo's boxes reach the
+        # forward curriculum's placements, whose object - goal features lie in none of the demo's
+        # own: seeds 0 and 2 with the recipe (docs/design.md, "A task's own train settings")
+        train_defaults={"target_entropy": -2.0, "retarget": True},
         description="gymnasium-robotics FetchPickAndPlace-v4: pick a block up and place it at a goal (on the table or in the air)",
         goal_layout=GoalLayout(
             observation=slice(0, FETCH_OBS_SIZE), achieved_goal=OBJECT, desired_goal=GOAL, goal_reached=fetch_goal_reached

@@ -328,11 +328,14 @@ _NOT_TASK_SETTINGS = ("task", "method", "algo", "seed", "preset", "extra")
 """What a run is, rather than how it trains: no task's own settings may set these."""
 _ENTROPY_SETTINGS = ("target_entropy", "demo_start_target_entropy")
 """Settings of SAC's tuned entropy coefficient: a task's own reach only a run that has one."""
+_WAYPOINT_ONLY_SETTINGS = ("retarget",)
+"""Settings that only a method learning from the waypoint reward takes (a baseline refuses them
+given): a task's own reach only such a method."""
 
 
 def _take_task_settings(values: dict[str, Any], sources: dict[str, str], task: str, given: Mapping[str, Any]) -> None:
     """The task's own settings over the preset's. A setting the run's method or algorithm cannot take
-    (an entropy target without an entropy term, say) is left out, so that a task's settings never
+    (an entropy target without an entropy term, the demo retargeted for a baseline) is left out, so that a task's settings never
     refuse a run that the library's settings would accept."""
     from wayex.tasks import get_task
     from wayex.methods import get_method, has_entropy_term
@@ -343,10 +346,11 @@ def _take_task_settings(values: dict[str, Any], sources: dict[str, str], task: s
         return  # the run reports the unknown task where it looks it up
     method, algo = given.get("method", values["method"]), given.get("algo", values["algo"])
     entropy = has_entropy_term(get_method(method), algo) and given.get("ent_coef", values["ent_coef"]) == "auto"
+    waypoints = _uses_waypoints(method)
     for name, value in defaults.items():
         if name not in SETTINGS or name in _NOT_TASK_SETTINGS:
             raise ConfigError(f"task {task!r} sets {name!r}, which is not a train setting a task may set")
-        if name in _ENTROPY_SETTINGS and not entropy:
+        if (name in _ENTROPY_SETTINGS and not entropy) or (name in _WAYPOINT_ONLY_SETTINGS and not waypoints):
             continue
         values[name], sources[name] = value, f"task {task}"
 
