@@ -335,8 +335,8 @@ given): a task's own reach only such a method."""
 
 def _take_task_settings(values: dict[str, Any], sources: dict[str, str], task: str, given: Mapping[str, Any]) -> None:
     """The task's own settings over the preset's. A setting the run's method or algorithm cannot take
-    (an entropy target without an entropy term, the demo retargeted for a baseline) is left out, so that a task's settings never
-    refuse a run that the library's settings would accept."""
+    (an entropy target without an entropy term, the demo retargeted for a baseline) is left out, so
+    that a task's settings never refuse a run that the library's settings would accept."""
     from wayex.tasks import get_task
     from wayex.methods import get_method, has_entropy_term
 
