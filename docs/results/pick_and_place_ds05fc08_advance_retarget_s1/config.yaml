@@ -3,7 +3,7 @@ task: pick-and-place
 method: wayex
 preset: wayex
 seed: 1
-steps: 60000
+steps: 200000
 demo:
   path: null
   count: 1
@@ -28,6 +28,7 @@ target:
   far_bootstrap: true
   floor_on: advance
   warmup_steps: 1000
+  mc_bound: false
 expansion:
   window_episodes: 25
   min_success_rate: 0.05
@@ -75,6 +76,6 @@ eval:
 run:
   out: runs/pick_and_place_ds05fc08_advance_retarget_s1
   checkpoint_freq: null
-  keep_checkpoint: false
+  keep_checkpoint: true
   progress: false
 extra: {}
