@@ -314,13 +314,14 @@ def test_a_tasks_retargeting_reaches_only_the_methods_that_learn_from_waypoints(
     import wayex.tasks
 
     entry = wayex.tasks.get_task("door-open")
-    spec = dataclasses.replace(entry.spec, train_defaults={"retarget": True, "floor_on": "every"})
+    spec = dataclasses.replace(entry.spec, train_defaults={"retarget": True, "demo_starts": 0.25})
     monkeypatch.setattr(wayex.tasks, "get_task", lambda task: dataclasses.replace(entry, spec=spec))
     assert resolve_config(task="door-open").reward.retarget
     assert resolve_config(task="door-open", algo="td3").reward.retarget  # WayEx on any algorithm
     for method in ("sac-sparse", "sac-mcac", "awac"):  # each refuses --retarget given
         config = resolve_config(task="door-open", method=method)
-        assert not config.reward.retarget and config.target.floor_on == "every", method
+        assert not config.reward.retarget, method
+        assert config.demo_starts.probability == 0.25, method  # the task's other settings still reach it
 
 
 def test_every_tasks_train_defaults_are_train_settings():

@@ -345,8 +345,9 @@ def _take_task_settings(values: dict[str, Any], sources: dict[str, str], task: s
     except TaskError:
         return  # the run reports the unknown task where it looks it up
     method, algo = given.get("method", values["method"]), given.get("algo", values["algo"])
-    entropy = has_entropy_term(get_method(method), algo) and given.get("ent_coef", values["ent_coef"]) == "auto"
-    waypoints = _uses_waypoints(method)
+    method_spec = get_method(method)
+    entropy = has_entropy_term(method_spec, algo) and given.get("ent_coef", values["ent_coef"]) == "auto"
+    waypoints = method_spec.uses_waypoints
     for name, value in defaults.items():
         if name not in SETTINGS or name in _NOT_TASK_SETTINGS:
             raise ConfigError(f"task {task!r} sets {name!r}, which is not a train setting a task may set")
