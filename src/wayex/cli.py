@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from wayex.config_cli import add_setting_options, given_settings
-from wayex.errors import WayexError
+from wayex.errors import ConfigError, WayexError
 
 
 def _cmd_demo_record(args: argparse.Namespace) -> int:
@@ -141,8 +141,20 @@ def _print_result(result: Any) -> None:
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
-    from wayex.evaluate import evaluate_run, map_run
+    from wayex.evaluate import evaluate_run, map_run, profile_run
 
+    if args.map and args.demo_states:
+        raise ConfigError("--map and --demo-states are two different evaluations: give one of them")
+    if args.demo_states:
+        found = profile_run(args.run_dir, stride=args.demo_states_stride, episodes=args.demo_states_episodes,
+                            seed=args.seed, deterministic=args.deterministic, best=args.best)
+        solved = found["earliest_solved"]
+        curriculum = found["curriculum_start"]
+        print(f"success from the demo's states (0..{found['num_states'] - 1}): mean {found['mean_success']:.2f}; "
+              + (f"solved from state {solved} on" if solved is not None else "not solved from its last start state")
+              + (f"; the curriculum's last start: state {curriculum}" if curriculum is not None else ""))
+        print(f"written: {found['csv']}, {found['png']}")
+        return 0
     if args.map:
         found = map_run(args.run_dir, grid=args.map_grid, episodes=args.map_episodes, seed=args.seed,
                         deterministic=args.deterministic, best=args.best)
@@ -347,6 +359,12 @@ def build_parser() -> argparse.ArgumentParser:
                                "(the others at the demo's), saved as CSV and PNG with the demo's placement marked")
     evaluate.add_argument("--map-grid", type=int, default=6, help="--map: points per axis")
     evaluate.add_argument("--map-episodes", type=int, default=4, help="--map: episodes per point")
+    evaluate.add_argument("--demo-states", action="store_true",
+                          help="instead, success from the demo's own states (restored as --demo-starts does in "
+                               "training): where along the demo the policy can finish, saved as CSV and PNG with "
+                               "the run's last demo-start curriculum position marked")
+    evaluate.add_argument("--demo-states-stride", type=int, default=5, help="--demo-states: demo states between two starts")
+    evaluate.add_argument("--demo-states-episodes", type=int, default=4, help="--demo-states: episodes per start state")
     evaluate.set_defaults(func=_cmd_eval)
 
     grid = sub.add_parser("gridworld", help="the grid-world toy of Fig. 2: Bellman vs WayEx values")

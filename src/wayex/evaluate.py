@@ -344,3 +344,54 @@ def map_run(
     csv_path, png_path = write_success_map(result, stem, title=f"{folder.name}{' (best)' if best else ''}")
     return {"names": list(result.names), "mean_success": result.mean_success, "csv": str(csv_path), "png": str(png_path),
             "finished": finished}
+
+
+def _curriculum_start(folder: Path, config: TrainConfig, *, best: bool) -> int | None:
+    """The demo-start curriculum's position at the evaluated policy's evaluation (None: the run
+    had no demo starts, or its files do not say)."""
+    from wayex.training.folder import EVALUATIONS_FILE
+    from wayex.training.plots import read_evaluations
+
+    if config.demo_starts is None:
+        return None
+    record = None
+    if best and (folder / BEST_FILE).is_file():
+        record = json.loads((folder / BEST_FILE).read_text())
+    elif (folder / EVALUATIONS_FILE).is_file():
+        rows = read_evaluations(folder / EVALUATIONS_FILE)
+        record = rows[-1] if rows else None
+    start = None if record is None else record.get("demo_start")
+    return int(start) if isinstance(start, (int, float)) and math.isfinite(start) and start >= 0 else None
+
+
+def profile_run(
+    run_dir: str | Path, *, stride: int = 5, episodes: int = 4, seed: int = 12345, deterministic: bool = False,
+    best: bool = False,
+) -> dict[str, Any]:
+    """Success from the demo's own states (:mod:`wayex.demo_state_profile`):
+    ``demo_states_s<stride>_n<episodes>[...].csv`` and ``.png`` in the run folder.
+
+    :param run_dir: a folder written by ``wayex train``.
+    :param stride: demo states between two start states.
+    :param episodes: episodes per start state.
+    :param seed: seed of the policy's action sampling.
+    :param deterministic: use the mean action.
+    :param best: profile the best policy (``best_model.zip``), not the last.
+    :return: the mean success, the earliest state solved from there on, the curriculum's start,
+        the two files' paths and whether the run ``finished``.
+    """
+    from wayex.demo_state_profile import demo_state_profile, start_states, write_demo_state_profile
+
+    start_states(2, stride)  # a bad stride is refused before anything is loaded
+    if episodes < 1:
+        raise ValueError(f"--demo-states-episodes must be >= 1, got {episodes}")
+    folder = Path(run_dir)
+    with _opened_run(folder, best=best, seed=seed) as (config, model, demo, rewarder, _, finished, env):
+        result = demo_state_profile(model, env, demo, rewarder=rewarder, stride=stride, episodes=episodes, seed=seed,
+                                    deterministic=deterministic,
+                                    curriculum_start=_curriculum_start(folder, config, best=best))
+    stem = folder / f"demo_states_s{stride}_n{episodes}{'_det' if deterministic else ''}{'_best' if best else ''}"
+    csv_path, png_path = write_demo_state_profile(result, stem, title=f"{folder.name}{' (best)' if best else ''}")
+    return {"mean_success": result.mean_success, "earliest_solved": result.earliest_solved,
+            "curriculum_start": result.curriculum_start, "num_states": result.num_states, "csv": str(csv_path),
+            "png": str(png_path), "finished": finished}

@@ -38,7 +38,7 @@ class EvalResult:
         }
 
 
-def highest_entered_waypoint(rewarder: WaypointRewarder, features: np.ndarray) -> int:
+def highest_entered_waypoint(rewarder: WaypointRewarder, features: np.ndarray, *, from_demo_state: bool = False) -> int:
     """The highest waypoint whose box one of the states is in (-1: none), without side effects.
 
     >>> from wayex.reward import WaypointRewardConfig
@@ -51,9 +51,11 @@ def highest_entered_waypoint(rewarder: WaypointRewarder, features: np.ndarray) -
     :param features: shape (N, K), one row per state of an episode, unscaled; a retargeting
         rewarder (``config.retarget``) measures them against the demo's path carried over to the
         first of them, as in training.
+    :param from_demo_state: the episode started from a demo state (``--demo-starts``): it is
+        measured against the demo's own path, as in training.
     """
     states = np.asarray(features, dtype=np.float64)
-    if rewarder.config.retarget:
+    if rewarder.config.retarget and not from_demo_state:
         scores = rewarder.score(states, start_features=states[0])
         return max((score.index for score in scores if score.proximal), default=-1)
     nearest, _ = rewarder.nearest(states)

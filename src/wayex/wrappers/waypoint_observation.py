@@ -103,12 +103,18 @@ class WaypointObservationPolicy:
         self.features = features
         self._last_proximal: np.ndarray | None = None
         self._start_features: np.ndarray | None = None
+        self._from_demo_state = False
 
-    def reset(self) -> None:
+    def reset(self, *, from_demo_state: bool = False) -> None:
         """Start a new episode (of every env of a batch): no waypoint reached yet, and the next
-        observation is its first state (from which a retargeting rewarder scores the episode)."""
+        observation is its first state (from which a retargeting rewarder scores the episode).
+
+        :param from_demo_state: the episode starts from a restored demo state: it is scored against
+            the demo's own path, as a demo-start episode is in training.
+        """
         self._last_proximal = None
         self._start_features = None
+        self._from_demo_state = from_demo_state
 
     def augment(self, observation: np.ndarray) -> np.ndarray:
         """The observation (one, or a batch along the first axis) with the waypoint entries appended.
@@ -120,7 +126,7 @@ class WaypointObservationPolicy:
         features = np.stack([self.features(o) for o in batch])
         if self._last_proximal is None or self._last_proximal.shape != (len(batch),):
             self._last_proximal = np.full(len(batch), -1, dtype=np.int64)
-            self._start_features = features
+            self._start_features = None if self._from_demo_state else features
         scores = self.rewarder.score(features, last_proximal=self._last_proximal, start_features=self._start_features)
         for row, s in enumerate(scores):
             if s.proximal:
