@@ -6,6 +6,7 @@ from gymnasium.utils.env_checker import check_env
 
 from wayex.reward import WaypointRewardConfig, WaypointRewarder
 from wayex.wrappers import WaypointObservationPolicy, WaypointObservationWrapper, WaypointRewardWrapper
+from wayex.wrappers.waypoint_observation import waypoint_observation
 
 
 def make_rewarder(states):
@@ -113,3 +114,20 @@ def test_the_policy_adapter_scores_an_episode_from_its_own_start_as_the_wrapper_
         adapter.predict(obs[:raw])
         np.testing.assert_allclose(model.seen[-1], obs, rtol=1e-6)
         obs, *_ = env.step(np.array(action, dtype=np.float32))
+
+
+def test_the_policy_adapter_scores_an_episode_from_a_demo_state_on_the_demos_own_path(point_demo_states):
+    config = WaypointRewardConfig(gamma=0.9, max_episode_steps=20, initial_threshold=0.02, threshold_step_multiplier=0.0,
+                                  retarget=True)
+    rewarder = WaypointRewarder(demo_features=point_demo_states, config=config)
+    model = RecordingModel()
+    adapter = WaypointObservationPolicy(model, rewarder, lambda observation: np.asarray(observation, dtype=np.float64))
+    state = point_demo_states[4].astype(np.float32)  # restored from the demo: in waypoint 4's box of the demo's path
+    adapter.reset(from_demo_state=True)
+    adapter.predict(state)
+    on_path = rewarder.score(point_demo_states[4])[0]
+    assert on_path.proximal and on_path.index == 4
+    np.testing.assert_allclose(model.seen[-1][2:], waypoint_observation(rewarder, value=on_path.value, proximal=True, index=4))
+    adapter.reset()  # an ordinary episode: the path is carried over to its first state, which is then waypoint 0
+    adapter.predict(state)
+    assert model.seen[-1][-1] == 0.0
