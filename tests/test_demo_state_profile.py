@@ -46,8 +46,9 @@ def straight_demo(point_demo_states):
 
 
 def test_the_profile_finds_where_along_the_demo_the_policy_can_finish(straight_demo, point_demo_states):
+    # a retargeting rewarder: an episode from a demo state is still scored on the demo's own path
     rewarder = WaypointRewarder(demo_features=point_demo_states,
-                                config=WaypointRewardConfig(initial_threshold=0.02, threshold_step_multiplier=0))
+                                config=WaypointRewardConfig(initial_threshold=0.02, threshold_step_multiplier=0, retarget=True))
     policy = FinishesNearTheGoal()
     result = demo_state_profile(policy, RestoringPointEnv(seed=0), straight_demo, rewarder=rewarder, stride=2,
                                 episodes=2, seed=0, deterministic=True, curriculum_start=4)
@@ -103,8 +104,32 @@ def test_wayex_eval_demo_states_profiles_a_run_with_demo_starts(tmp_path, capsys
                             progress=False, buffer_size=1000, demo_starts=0.5, forward_share=0.0)).run_dir
     assert main(["eval", str(run), "--demo-states", "--demo-states-stride", "40", "--demo-states-episodes", "1"]) == 0
     out = capsys.readouterr().out
-    assert "success from the demo's states" in out and "the curriculum's last start: state" in out
+    last_start = int(float(list(csv.DictReader(open(run / "evaluations.csv")))[-1]["demo_start"]))
+    assert "success from the demo's states" in out and f"the curriculum's last start: state {last_start}" in out
     rows = list(csv.DictReader(open(run / "demo_states_s40_n1.csv")))
     assert rows[0]["demo_state"] == "0" and (run / "demo_states_s40_n1.png").is_file()
     assert main(["eval", str(run), "--demo-states", "--map"]) == 2  # a usage error, as argparse gives
     assert "two different evaluations" in capsys.readouterr().err
+    (run / "evaluations.csv").write_text("timesteps,demo_start\n200,x\n")
+    assert main(["eval", str(run), "--demo-states", "--demo-states-stride", "40", "--demo-states-episodes", "1"]) == 2
+    assert "evaluations.csv' is damaged" in capsys.readouterr().err
+
+
+def test_the_curriculum_start_is_read_from_the_evaluated_policys_record(tmp_path):
+    import json
+
+    from wayex.errors import RunFileError
+    from wayex.evaluate import _curriculum_start
+    from wayex.training import resolve_config
+
+    config = resolve_config(demo_starts=0.5)
+    assert _curriculum_start(tmp_path, config, best=True) is None  # no best.json: no mark, not the last policy's
+    (tmp_path / "evaluations.csv").write_text("timesteps,demo_start\n5000,40\n10000,35\n")
+    (tmp_path / "best.json").write_text(json.dumps({"timesteps": 5000, "demo_start": 40}))
+    assert (_curriculum_start(tmp_path, config, best=False), _curriculum_start(tmp_path, config, best=True)) == (35, 40)
+    (tmp_path / "best.json").write_text(json.dumps({"timesteps": 5000, "demo_start": float("nan")}))
+    assert _curriculum_start(tmp_path, config, best=True) is None
+    assert _curriculum_start(tmp_path, resolve_config(demo_starts=0.0), best=False) is None  # no demo starts
+    (tmp_path / "best.json").write_text("{not json")
+    with pytest.raises(RunFileError, match="best.json' is damaged"):
+        _curriculum_start(tmp_path, config, best=True)

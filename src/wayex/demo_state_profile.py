@@ -34,7 +34,7 @@ class DemoStateProfile:
     :param states: the demo state indices episodes started from, ascending (S,).
     :param success: success rate from each of them (S,).
     :param mean_best_waypoint: mean over the episodes of the highest waypoint whose box a state
-        was in (S,); -1 where no box was entered (or without a rewarder).
+        after the restored one was in (S,); -1 where no box was entered (or without a rewarder).
     :param episodes: episodes per start state.
     :param num_states: the demonstration's T + 1.
     :param curriculum_start: the run's last demo-start curriculum position (None: unknown).
@@ -84,6 +84,7 @@ def start_states(num_states: int, stride: int) -> np.ndarray:
 
     :param num_states: the demonstration's T + 1 (>= 2).
     :param stride: states between two starts (>= 1).
+    :raises ValueError: if ``stride`` < 1.
     """
     if stride < 1:
         raise ValueError(f"--demo-states-stride must be >= 1, got {stride}")
@@ -110,10 +111,12 @@ def demo_state_profile(
     :param rewarder: the run's rewarder, for the highest waypoint reached (None: not measured).
     :param stride: states between two start states.
     :param episodes: episodes per start state (>= 1).
-    :param seed: seeds torch's sampling of stochastic actions, so that a profile can be repeated.
+    :param seed: seeds torch's sampling of stochastic actions from each start state (``seed +``
+        the state's index), so that a state's result does not depend on the stride.
     :param deterministic: use the mean action.
     :param curriculum_start: the run's last demo-start position, kept for the plot.
-    :raises ValueError: if the demo has no simulator states, the env restores none, or ``episodes`` < 1.
+    :raises ValueError: if the demo has no simulator states, the env restores none, ``stride`` < 1 or
+        ``episodes`` < 1.
     """
     import torch
 
@@ -124,10 +127,10 @@ def demo_state_profile(
             "the run's demonstration holds no simulator states to start episodes from: record it with "
             "`wayex demo record` on a Meta-World, Fetch or robosuite task"
         )
-    torch.manual_seed(seed)
     states = start_states(demo.num_states, stride)
     success, reached = np.zeros(len(states)), np.full(len(states), -1.0)
     for row, start in enumerate(states):
+        torch.manual_seed(seed + int(start))
         hits, best = [], []
         for _ in range(episodes):
             try:
@@ -136,7 +139,7 @@ def demo_state_profile(
                 raise ValueError(f"no episode can start from a demo state here: {error}") from None
             if callable(getattr(model, "reset", None)):
                 model.reset(from_demo_state=True)
-            features = [env.features(obs)]
+            features = []  # the restored state lies in its own box: only where the policy goes counts
             while True:
                 action, _ = model.predict(obs, deterministic=deterministic)
                 obs, _, terminated, truncated, info = env.step(action)
@@ -167,7 +170,7 @@ def plot_demo_state_profile(result: DemoStateProfile, out_png: str | Path, *, ti
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7.0, 3.8))
-    width = max(1.0, 0.8 * float(np.min(np.diff(result.states))) if len(result.states) > 1 else 1.0)
+    width = max(1.0, 0.8 * float(np.median(np.diff(result.states)))) if len(result.states) > 1 else 1.0
     ax.bar(result.states, result.success, width=width, color="tab:blue", alpha=0.75, label="success rate")
     ax.set_ylim(0.0, 1.05)
     ax.set_xlim(-1, result.num_states)
@@ -178,7 +181,8 @@ def plot_demo_state_profile(result: DemoStateProfile, out_png: str | Path, *, ti
     reached = np.where(result.mean_best_waypoint >= 0, result.mean_best_waypoint, np.nan)
     right = ax.twinx()
     right.plot(result.states, reached, color="tab:orange", marker=".", label="mean highest waypoint reached")
-    right.plot([0, result.num_states - 1], [0, result.num_states - 1], color="tab:orange", linestyle=":", linewidth=0.8)
+    right.plot([0, result.num_states - 1], [0, result.num_states - 1], color="tab:orange", linestyle=":", linewidth=0.8,
+               label="the start state (no progress)")
     right.set_ylim(-1, result.num_states)
     right.set_ylabel("waypoint")
     handles = ax.get_legend_handles_labels()[0] + right.get_legend_handles_labels()[0]

@@ -24,8 +24,8 @@ from wayex.training.config_file import read_config
 from wayex.training.evaluation import evaluate
 from wayex.training.folder import trained_steps
 from wayex.training.run import (
-    BEST_FILE, BEST_MODEL_FILE, BEST_REWARDER_FILE, CONFIG_FILE, CURRICULUM_FILE, DEMO_FILE, MODEL_FILE, REWARDER_FILE,
-    is_finished, load_run, run_rewarder,
+    BEST_FILE, BEST_MODEL_FILE, BEST_REWARDER_FILE, CONFIG_FILE, CURRICULUM_FILE, DEMO_FILE, EVALUATIONS_FILE, MODEL_FILE,
+    REWARDER_FILE, is_finished, load_run, run_rewarder,
 )
 
 _AGAIN = "train the run again (`wayex train`), or copy the run folder again from where it came from"
@@ -347,21 +347,34 @@ def map_run(
 
 
 def _curriculum_start(folder: Path, config: TrainConfig, *, best: bool) -> int | None:
-    """The demo-start curriculum's position at the evaluated policy's evaluation (None: the run
-    had no demo starts, or its files do not say)."""
-    from wayex.training.folder import EVALUATIONS_FILE
+    """The demo-start curriculum's position at the evaluated policy's evaluation, for the plot:
+    ``best.json``'s with ``best``, else the last row of ``evaluations.csv`` (None: the run had no
+    demo starts, or the file is not there).
+
+    :param folder: the run folder.
+    :param config: its config.
+    :param best: the best policy is evaluated.
+    :raises RunFileError: if the file that holds it is damaged.
+    """
     from wayex.training.plots import read_evaluations
 
     if config.demo_starts is None:
         return None
-    record = None
-    if best and (folder / BEST_FILE).is_file():
-        record = json.loads((folder / BEST_FILE).read_text())
-    elif (folder / EVALUATIONS_FILE).is_file():
-        rows = read_evaluations(folder / EVALUATIONS_FILE)
-        record = rows[-1] if rows else None
-    start = None if record is None else record.get("demo_start")
-    return int(start) if isinstance(start, (int, float)) and math.isfinite(start) and start >= 0 else None
+    path = folder / (BEST_FILE if best else EVALUATIONS_FILE)
+    if not path.is_file():
+        return None
+    try:
+        if best:
+            record = json.loads(path.read_text())
+        else:
+            rows = read_evaluations(path)
+            record = rows[-1] if rows else {}
+    except (ValueError, TypeError, OSError) as error:
+        raise RunFileError(f"{str(path)!r} is damaged ({_one_line(error)}); {_AGAIN}") from None
+    start = record.get("demo_start") if isinstance(record, dict) else None
+    if isinstance(start, bool) or not isinstance(start, (int, float)) or not math.isfinite(start) or start < 0:
+        return None
+    return int(start)
 
 
 def profile_run(
