@@ -170,7 +170,8 @@ def plot_demo_state_profile(result: DemoStateProfile, out_png: str | Path, *, ti
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7.0, 3.8))
-    width = max(1.0, 0.8 * float(np.median(np.diff(result.states)))) if len(result.states) > 1 else 1.0
+    gaps = np.diff(result.states)  # each bar as wide as its stride, the last two as close as they are
+    width = 0.8 * np.append(gaps, gaps[-1:]) if len(gaps) else 0.8
     ax.bar(result.states, result.success, width=width, color="tab:blue", alpha=0.75, label="success rate")
     ax.set_ylim(0.0, 1.05)
     ax.set_xlim(-1, result.num_states)
