@@ -524,7 +524,19 @@ HEADLINE_BARS = {"door-open": 0.8, "pick-and-place": 0.6, "rs-lift": 0.6, "rs-do
 """Each task's bar on the full distribution, from the issue that asked for one recipe (within 200k
 steps on door-open, pick-and-place, rs-lift and rs-door; assembly and peg-insert-side: steps to 50 %)."""
 
+HEADLINE_BUDGETS = {"assembly": 400_000, "peg-insert-side": 400_000}
+"""The tasks whose bar the issue gives a budget other than 200k (steps to 50 %, aim: within 400k)."""
+
 HEADLINE_BUDGET = 200_000
+"""Every other task's budget for its bar."""
+
+
+def headline_budget(task: str) -> int:
+    """The env steps a task's recipe runs have to reach its bar in (:data:`HEADLINE_BUDGETS`, else 200k).
+
+    :param task: a key of :data:`HEADLINE_BARS`.
+    """
+    return HEADLINE_BUDGETS.get(task, HEADLINE_BUDGET)
 
 HEADLINE_CONTROLS = {"door-open": (("SAC (S) + the curricula", "door_open_sac_sparse_ds05fc08_s{}"),
                                    ("SAC + MCAC (the demo's actions) + the curricula", "door_open_sac_mcac_ds05fc08_s{}"),
@@ -533,7 +545,7 @@ HEADLINE_CONTROLS = {"door-open": (("SAC (S) + the curricula", "door_open_sac_sp
                      "pick-and-place": (("HER + the curricula", "pick_and_place_her_ds05fc08_s{}"),)}
 """Per task: the controls on the same demos and curricula, each with its folders' pattern."""
 
-HEADLINE_HEADER = ["task", "bar, full distribution", "seeds run", "seeds at the bar within 200k", "steps to the bar, full distribution",
+HEADLINE_HEADER = ["task", "bar, full distribution", "seeds run", "seeds at the bar within the budget (200k; 400k on assembly and peg-insert-side)", "steps to the bar, full distribution",
                    "steps to 80 % at the demo", "final full distribution", "wall-clock to the bar, min", "control: final / best, full distribution",
                    "files"]
 
@@ -593,7 +605,7 @@ def headline_row(task: str) -> list[str]:
     to_bar, to_demo, final, wall, reached = [], [], [], [], 0
     seeds_run = ", ".join(f.rsplit("_s", 1)[1] for f in folders)
     for folder in folders:
-        evaluations = [r for r in read_evaluations(RESULTS / folder / "evaluations.csv") if r["timesteps"] <= HEADLINE_BUDGET]
+        evaluations = [r for r in read_evaluations(RESULTS / folder / "evaluations.csv") if r["timesteps"] <= headline_budget(task)]
         hit = first_row(evaluations, "success_full", bar)
         demo = first_row(evaluations, "success_demo", 0.8)
         reached += hit is not None

@@ -81,6 +81,11 @@ def test_the_headline_row_counts_the_seeds_that_reached_the_bar_within_the_budge
     assert row[:8] == ["rs-lift", "0.6", "0, 1, 2", "1 of 3", "10k / not in 10k / not in 100k",
                        "10k / not in 10k / not in 100k", "0.50 (15k) / 0.55 (10k) / 0.00 (100k)", "2 / - / -"]
     assert tables.headline_row("assembly")[2] == "none yet with the recipe"
+    folder = tmp_path / tables.recipe_folder("assembly").format(0)  # assembly's budget is 400k
+    folder.mkdir()
+    (folder / "evaluations.csv").write_text(columns + "200000,0.0,0,0.0,-50,0,60\n205000,1.0,0,0.5,-20,0,7000\n"
+                                            "405000,1.0,0,1.0,-20,0,9000\n")
+    assert tables.headline_row("assembly")[3:5] == ["1 of 1", "205k"]
     assert tables.recipe_folder("rs-door") == "rs_door_ds05fc08_advance_s{}" and tables.recipe_folder("door-open") == "door_open_ds05fc08_s{}"
     assert tables.recipe_folder("pick-and-place") == "pick_and_place_ds05fc08_advance_retarget_s{}"  # its own retargeting
 
