@@ -728,6 +728,7 @@ def blocks() -> dict[str, str]:
         "door-open-controls": control_table(door_open_controls()),
         "peg-insert-side": table(peg_insert_side()),
         "peg-insert-side-diagnostics": peg_diagnostics_note(),
+        "peg-insert-side-full-distribution": full_distribution_table(curricula_runs("peg-insert-side")),
         "assembly": table(assembly()),
         "assembly-full-distribution": full_distribution_table(curricula_runs("assembly")),
         "pick-and-place": table(pick_and_place()),
