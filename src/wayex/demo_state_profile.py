@@ -24,7 +24,7 @@ from wayex.demo import Demonstration
 from wayex.io import atomic_path, write_text_atomic
 from wayex.reward import WaypointRewarder
 from wayex.tasks.base import TaskEnv
-from wayex.training.evaluation import highest_entered_waypoint
+from wayex.training.evaluation import highest_entered_waypoint, play_episode
 
 
 @dataclass(frozen=True)
@@ -94,6 +94,18 @@ def start_states(num_states: int, stride: int) -> np.ndarray:
     return np.array(states, dtype=np.int64)
 
 
+def check_profile_settings(*, stride: int, episodes: int) -> None:
+    """Refuse a stride or an episode count below 1, before anything is loaded or run.
+
+    :param stride: states between two start states.
+    :param episodes: episodes per start state.
+    :raises ValueError: naming the option to fix.
+    """
+    start_states(2, stride)
+    if episodes < 1:
+        raise ValueError(f"--demo-states-episodes must be >= 1, got {episodes}")
+
+
 def demo_state_profile(
     model: Any, env: TaskEnv, demo: Demonstration, *, rewarder: WaypointRewarder | None, stride: int, episodes: int,
     seed: int, deterministic: bool, curriculum_start: int | None = None,
@@ -120,8 +132,7 @@ def demo_state_profile(
     """
     import torch
 
-    if episodes < 1:
-        raise ValueError(f"--demo-states-episodes must be >= 1, got {episodes}")
+    check_profile_settings(stride=stride, episodes=episodes)
     if demo.simulator_states is None or demo.placement is None:
         raise ValueError(
             "the run's demonstration holds no simulator states to start episodes from: record it with "
@@ -139,16 +150,10 @@ def demo_state_profile(
                 raise ValueError(f"no episode can start from a demo state here: {error}") from None
             if callable(getattr(model, "reset", None)):
                 model.reset(from_demo_state=True)
-            features = []  # the restored state lies in its own box: only where the policy goes counts
-            while True:
-                action, _ = model.predict(obs, deterministic=deterministic)
-                obs, _, terminated, truncated, info = env.step(action)
-                features.append(env.features(obs))
-                if terminated or truncated:
-                    hits.append(bool(info.get("is_success", False)))
-                    break
-            if rewarder is not None:
-                best.append(highest_entered_waypoint(rewarder, np.stack(features), from_demo_state=True))
+            episode = play_episode(model, env, obs, deterministic=deterministic, keep_features=rewarder is not None)
+            hits.append(episode.success)
+            if rewarder is not None:  # the restored state lies in its own box: only where the policy goes counts
+                best.append(highest_entered_waypoint(rewarder, episode.features[1:], from_demo_state=True))
         success[row] = float(np.mean(hits))
         if best:
             reached[row] = float(np.mean(best))

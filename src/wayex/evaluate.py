@@ -393,11 +393,9 @@ def profile_run(
     :return: the mean success, the earliest state solved from there on, the curriculum's start,
         the two files' paths and whether the run ``finished``.
     """
-    from wayex.demo_state_profile import demo_state_profile, start_states, write_demo_state_profile
+    from wayex.demo_state_profile import check_profile_settings, demo_state_profile, write_demo_state_profile
 
-    start_states(2, stride)  # a bad stride is refused before anything is loaded
-    if episodes < 1:
-        raise ValueError(f"--demo-states-episodes must be >= 1, got {episodes}")
+    check_profile_settings(stride=stride, episodes=episodes)
     folder = Path(run_dir)
     with _opened_run(folder, best=best, seed=seed) as (config, model, demo, rewarder, _, finished, env):
         result = demo_state_profile(model, env, demo, rewarder=rewarder, stride=stride, episodes=episodes, seed=seed,

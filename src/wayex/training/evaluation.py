@@ -63,6 +63,41 @@ def highest_entered_waypoint(rewarder: WaypointRewarder, features: np.ndarray, *
     return int(entered.max()) if entered.size else -1
 
 
+@dataclass(frozen=True)
+class Episode:
+    """One episode played to its end by :func:`play_episode`."""
+
+    success: bool
+    total_reward: float
+    steps: int
+    features: np.ndarray
+    """(steps + 1, K): the features of its first state and of every state it reached; (0, 0) if not kept."""
+
+
+def play_episode(model: Any, env: TaskEnv, obs: np.ndarray, *, deterministic: bool, keep_features: bool) -> Episode:
+    """Let ``model`` act in ``env`` from ``obs`` (the observation its reset, or restore, gave) until
+    the episode terminates or is truncated.
+
+    :param model: anything with SB3's ``predict(obs, deterministic=...)``.
+    :param env: an unwrapped task env, at the start of an episode.
+    :param obs: that episode's first observation.
+    :param deterministic: use the mean action.
+    :param keep_features: keep every state's features (for the waypoints reached).
+    """
+    features = [env.features(obs)] if keep_features else []
+    total, steps = 0.0, 0
+    while True:
+        action, _ = model.predict(obs, deterministic=deterministic)
+        obs, reward, terminated, truncated, info = env.step(action)
+        if keep_features:
+            features.append(env.features(obs))
+        total += float(reward)
+        steps += 1
+        if terminated or truncated:
+            return Episode(success=bool(info.get("is_success", False)), total_reward=total, steps=steps,
+                           features=np.stack(features) if features else np.zeros((0, 0)))
+
+
 def evaluate(
     model: Any,
     env: TaskEnv,
@@ -96,23 +131,12 @@ def evaluate(
         obs, _ = env.reset(seed=seed + i)
         if callable(getattr(model, "reset", None)):  # a policy that keeps episode state (WaypointObservationPolicy)
             model.reset()
-        states = [env.features(obs)] if rewarder is not None else []
-        total, steps, success = 0.0, 0, False
-        while True:
-            action, _ = model.predict(obs, deterministic=deterministic)
-            obs, reward, terminated, truncated, info = env.step(action)
-            if rewarder is not None:
-                states.append(env.features(obs))
-            total += float(reward)
-            steps += 1
-            if terminated or truncated:
-                success = bool(info.get("is_success", False))
-                break
-        successes.append(success)
-        returns.append(total)
-        lengths.append(steps)
+        episode = play_episode(model, env, obs, deterministic=deterministic, keep_features=rewarder is not None)
+        successes.append(episode.success)
+        returns.append(episode.total_reward)
+        lengths.append(episode.steps)
         if rewarder is not None:
-            reached.append(highest_entered_waypoint(rewarder, np.stack(states)))
+            reached.append(highest_entered_waypoint(rewarder, episode.features))
     return EvalResult(
         float(np.mean(successes)), float(np.mean(returns)), float(np.mean(lengths)), episodes,
         best_waypoint=max(reached, default=-1), mean_best_waypoint=float(np.mean(reached)) if reached else -1.0,
