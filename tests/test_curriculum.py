@@ -78,13 +78,48 @@ def test_demo_start_moves_back_only_on_windows_at_or_above_the_rate_and_stops_at
     schedule = DemoStartSchedule(DemoStartConfig(probability=0.5, step=4, window_episodes=5, min_success_rate=0.4), num_states=11)
     assert schedule.start == 6
     for success in (True, False, False, False, False):  # 0.2 < 0.4
-        schedule.record(success)
+        schedule.record(success, state=7)
     assert schedule.start == 6 and schedule.last_window_success_rate == pytest.approx(0.2)
-    moved = [schedule.record(success) for success in (True, True, False, False, False)]  # exactly 0.4
+    moved = [schedule.record(success, state=6) for success in (True, True, False, False, False)]  # exactly 0.4
     assert moved == [False, False, False, False, True] and schedule.start == 2
     for _ in range(10):
-        schedule.record(True)
+        schedule.record(True, state=schedule.start)
     assert schedule.start == 0 and schedule.episodes == 20
+
+
+def test_geometric_draws_favour_the_start_as_rfcl_weights_them(rng):
+    from wayex.curriculum import DemoStartConfig, DemoStartSchedule
+
+    schedule = DemoStartSchedule(DemoStartConfig(probability=1.0, step=5, sampler="geometric"), num_states=81)
+    draws = np.array([schedule.draw(rng) for _ in range(8000)])
+    shares = [np.mean(draws == state) for state in range(75, 80)]
+    np.testing.assert_allclose(shares, [0.5, 0.25, 0.125, 0.0625, 0.0625], atol=0.02)
+    near_goal = DemoStartSchedule(DemoStartConfig(probability=1.0, step=5, sampler="geometric"), num_states=3)
+    assert {near_goal.draw(rng) for _ in range(200)} == {0, 1}  # the goal is never drawn
+
+
+def test_frontier_counting_moves_the_start_only_on_episodes_from_the_start_itself():
+    from wayex.curriculum import DemoStartConfig, DemoStartSchedule
+
+    schedule = DemoStartSchedule(DemoStartConfig(probability=1.0, step=5, window_episodes=3, min_success_rate=1.0,
+                                                 count="frontier"), num_states=41)
+    assert schedule.start == 35
+    for state in (36, 37, 38, 39, 36, 37):  # successes from easier states do not count
+        assert not schedule.record(True, state=state)
+    assert schedule.start == 35 and schedule.window == [] and schedule.episodes == 6
+    assert [schedule.record(True, state=35) for _ in range(3)] == [False, False, True]
+    assert schedule.start == 30
+    everyone = DemoStartSchedule(DemoStartConfig(probability=1.0, step=5, window_episodes=3, min_success_rate=1.0), num_states=41)
+    assert [everyone.record(True, state=state) for state in (36, 37, 38)] == [False, False, True]
+
+
+def test_the_time_limit_is_rfcls_offset_plus_the_demos_remaining_steps_over_the_ratio():
+    from wayex.curriculum import TIME_LIMIT_OFFSET, DemoStartConfig, DemoStartSchedule
+
+    assert DemoStartSchedule(DemoStartConfig(probability=1.0), num_states=91).time_limit(10) is None
+    schedule = DemoStartSchedule(DemoStartConfig(probability=1.0, time_limit_ratio=3.0), num_states=91)
+    assert TIME_LIMIT_OFFSET == 16
+    assert [schedule.time_limit(state) for state in (0, 45, 89)] == [16 + 30, 16 + 15, 16 + 0]
 
 
 def test_demo_start_state_round_trip_and_validation():
@@ -93,12 +128,15 @@ def test_demo_start_state_round_trip_and_validation():
     config = DemoStartConfig(probability=0.5, step=2, window_episodes=3)
     schedule = DemoStartSchedule(config, num_states=20)
     for success in (True, True, True, False):
-        schedule.record(success)
+        schedule.record(success, state=schedule.start)
     other = DemoStartSchedule(config, num_states=20)
     other.load_state_dict(schedule.state_dict())
     assert (other.start, other.window, other.episodes) == (15, [False], 4)
     for bad, match in ((dict(probability=0.0), "probability"), (dict(probability=1.5), "probability"),
-                       (dict(probability=0.5, step=0), "step"), (dict(probability=0.5, min_success_rate=2.0), "min_success_rate")):
+                       (dict(probability=0.5, step=0), "step"), (dict(probability=0.5, min_success_rate=2.0), "min_success_rate"),
+                       (dict(probability=0.5, sampler="beta"), "sampler"), (dict(probability=0.5, count="some"), "count"),
+                       (dict(probability=0.5, time_limit_ratio=0.0), "time_limit_ratio"),
+                       (dict(probability=0.5, time_limit_ratio=float("nan")), "time_limit_ratio")):
         with pytest.raises(ValueError, match=match):
             DemoStartConfig(**bad)
     with pytest.raises(ValueError, match="at least 2 states"):

@@ -132,6 +132,16 @@ def test_a_version_2_file_from_before_retarget_reads_as_the_demo_s_own_states():
     assert TrainConfig.from_dict(data).reward.retarget is False
 
 
+def test_a_version_2_file_from_before_rfcl_s_start_rules_reads_as_uniform_draws_counted_alike_and_no_time_limit():
+    data = resolve_config(task="assembly", demo_start_sampler="geometric", demo_start_count="frontier",
+                          demo_start_time_limit=3.0).to_dict()
+    assert TrainConfig.from_dict(data).demo_starts.time_limit_ratio == 3.0
+    for key in ("sampler", "count", "time_limit_ratio"):
+        del data["demo_starts"][key]
+    starts = TrainConfig.from_dict(data).demo_starts
+    assert (starts.sampler, starts.count, starts.time_limit_ratio) == ("uniform", "all", None)
+
+
 def test_there_are_committed_configs_to_walk():
     assert len(COMMITTED) >= 20
 

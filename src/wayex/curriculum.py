@@ -110,11 +110,17 @@ class DemoStartConfig:
     others start as the paper's do, from the (noised) start/goal."""
     step: int = 5
     """Demo states the start moves back each time; a demo-start episode starts from one of the
-    ``step`` states from the current start on, drawn uniformly."""
+    ``step`` states from the current start on, drawn as ``sampler`` says."""
     window_episodes: int = 10
     """Demo-start episodes whose success rate decides whether the start moves back."""
     min_success_rate: float = 0.2
     """The start moves back when the window's success rate is >= this."""
+    sampler: Literal["uniform", "geometric"] = "uniform"
+    """How an episode's state is drawn from the ``step`` states from the current start on: uniform, or geometric (RFCL, Tao et al. 2024: the current start with probability 1/2, the next 1/4, and so on, the last taking what is left), which gives most episodes to the hardest state."""
+    count: Literal["all", "frontier"] = "all"
+    """Which demo-start episodes the window counts: all, or frontier (RFCL): only those from the current start itself, so that the start moves back on the agent's success from the hardest state it is given, not from the easier ones after it."""
+    time_limit_ratio: float | None = None
+    """Cut a demo-start episode at 16 + (demo steps left from its state) / ratio steps (RFCL's dynamic time limit: a state near the goal gets a short episode, so failures cost fewer steps); none: the task's episode length. RFCL uses 3 with its slow ManiSkill2 demos; 1 allows the demo's own pace plus 16 steps."""
     target_entropy: float | None = None
     """SAC's target entropy from the moment the curriculum starts its episodes from the demo's first state (None: the agent's own throughout). A high target explores the demo's later moves; once the curriculum is done, a lower one makes the policy faster (docs/design.md)."""
 
@@ -127,6 +133,17 @@ class DemoStartConfig:
             raise ValueError(f"step and window_episodes must be >= 1, got {self.step} and {self.window_episodes}")
         if not 0.0 <= self.min_success_rate <= 1.0:
             raise ValueError(f"min_success_rate must be in [0, 1], got {self.min_success_rate}")
+        if self.sampler not in ("uniform", "geometric"):
+            raise ValueError(f"sampler must be uniform or geometric, got {self.sampler!r}")
+        if self.count not in ("all", "frontier"):
+            raise ValueError(f"count must be all or frontier, got {self.count!r}")
+        if self.time_limit_ratio is not None and not (math.isfinite(self.time_limit_ratio) and self.time_limit_ratio > 0):
+            raise ValueError(f"time_limit_ratio must be a number > 0 (none: the task's episode length), got {self.time_limit_ratio}")
+
+
+TIME_LIMIT_OFFSET = 16
+"""Steps every demo-start episode gets on top of its share of the demo's remaining steps (RFCL's
+constant), so that one from the demo's last states still has room to act."""
 
 
 class DemoStartSchedule:
@@ -134,15 +151,18 @@ class DemoStartSchedule:
     learns to finish from it.
 
     The start begins ``step`` states before the demo's last (the goal): an episode starts from
-    one of the states ``start .. start + step - 1``. Each ``window_episodes`` demo-start episodes,
-    if their success rate is >= ``min_success_rate``, the start moves ``step`` states back, down
-    to the demo's first state.
+    one of the states ``start .. start + step - 1`` (``config.sampler``). Each ``window_episodes``
+    demo-start episodes that the window counts (``config.count``), if their success rate is
+    >= ``min_success_rate``, the start moves ``step`` states back, down to the demo's first state.
 
     >>> schedule = DemoStartSchedule(DemoStartConfig(probability=0.5, step=5, window_episodes=2), num_states=21)
     >>> schedule.start
     15
-    >>> schedule.record(True), schedule.record(True), schedule.start
+    >>> schedule.record(True, state=17), schedule.record(True, state=15), schedule.start
     (False, True, 10)
+    >>> frontier = DemoStartSchedule(DemoStartConfig(probability=0.5, window_episodes=1, count="frontier"), num_states=21)
+    >>> frontier.record(True, state=16), frontier.start  # not from the start itself: not counted
+    (False, 15)
 
     :param config: the curriculum's constants.
     :param num_states: the demonstration's T + 1.
@@ -159,17 +179,40 @@ class DemoStartSchedule:
         self.last_window_success_rate = float("nan")
 
     def draw(self, rng: np.random.Generator) -> int:
-        """The demo state (index) the next demo-start episode starts from; never the last (the goal)."""
-        high = min(self.start + self.config.step, self.num_states - 1)
-        return int(rng.integers(self.start, max(high, self.start + 1)))
+        """The demo state (index) the next demo-start episode starts from; never the last (the goal).
 
-    def record(self, success: bool) -> bool:
-        """Count one finished demo-start episode.
+        :param rng: the generator of the draw (one draw from it per call).
+        """
+        high = min(self.start + self.config.step, self.num_states - 1)
+        count = max(high, self.start + 1) - self.start
+        if self.config.sampler == "uniform":
+            return self.start + int(rng.integers(count))
+        return self.start + int(rng.choice(count, p=geometric_weights(count)))
+
+    def time_limit(self, state: int) -> int | None:
+        """Steps a demo-start episode from ``state`` may take (``config.time_limit_ratio``), or None:
+        the task's episode length.
+
+        >>> DemoStartSchedule(DemoStartConfig(probability=1.0, time_limit_ratio=2.0), num_states=41).time_limit(20)
+        26
+
+        :param state: the demo state (index) the episode started from.
+        """
+        if self.config.time_limit_ratio is None:
+            return None
+        return TIME_LIMIT_OFFSET + int((self.num_states - 1 - state) / self.config.time_limit_ratio)
+
+    def record(self, success: bool, *, state: int) -> bool:
+        """Count one finished demo-start episode (with ``config.count`` frontier, only one from the
+        current start).
 
         :param success: whether it reached the goal.
+        :param state: the demo state (index) it started from.
         :return: True when this episode moved the start back.
         """
         self.episodes += 1
+        if self.config.count == "frontier" and state != self.start:
+            return False
         rate = close_window(self.window, success, self.config.window_episodes)
         if rate is None:
             return False
@@ -194,6 +237,19 @@ class DemoStartSchedule:
         self.window = [bool(x) for x in state["window"]]
         self.episodes = int(state["episodes"])
         self.last_window_success_rate = float(state["last_window_success_rate"])
+
+
+def geometric_weights(count: int) -> np.ndarray:
+    """RFCL's start weights over ``count`` states: 1/2, 1/4, ..., the last the remainder (so they sum to 1).
+
+    >>> geometric_weights(4).tolist()
+    [0.5, 0.25, 0.125, 0.125]
+
+    :param count: how many states (>= 1).
+    """
+    weights = 0.5 ** np.arange(1, count + 1)
+    weights[-1] = 0.5 ** (count - 1)
+    return weights
 
 
 def started_from_demo(info: dict[str, Any]) -> bool:

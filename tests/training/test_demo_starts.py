@@ -60,10 +60,13 @@ def test_fetch_and_robosuite_runs_start_episodes_from_their_demos_states(task, t
 def test_the_cli_trains_with_demo_starts_and_saves_them_in_the_config(tmp_path):
     out = tmp_path / "cli"
     assert main(["train", "door-open", "--steps", "300", "--demo-starts", "0.5", "--demo-start-step", "3", "--out", str(out),
+                 "--demo-start-sampler", "geometric", "--demo-start-count", "frontier", "--demo-start-time-limit", "1.5",
                  "--learning-starts", "160", "--eval-freq", "300", "--eval-episodes", "1", "--eval-full-episodes", "1", "--batch-size", "32",
                  "--net-arch", "32", "32", "--no-progress", "--torch-threads", "1"]) == 0
     saved = yaml.safe_load((out / "config.yaml").read_text())
     assert saved["demo_starts"]["probability"] == 0.5 and saved["demo_starts"]["step"] == 3
+    assert (saved["demo_starts"]["sampler"], saved["demo_starts"]["count"], saved["demo_starts"]["time_limit_ratio"]) == \
+        ("geometric", "frontier", 1.5)
     assert (out / "model.zip").is_file()
 
 
@@ -91,7 +94,7 @@ def test_the_demo_start_entropy_callback_waits_for_the_demos_first_state():
     callback.model = SimpleNamespace(logger=Logger(folder=None, output_formats=[]), target_entropy=0.0)
     callback._on_step()
     assert schedule.start == 5 and callback.model.target_entropy == 0.0
-    schedule.record(True)
+    schedule.record(True, state=5)
     callback._on_step()
     assert schedule.start == 0 and callback.model.target_entropy == -4.0
     assert callback.model.logger.name_to_value["wayex/target_entropy"] == -4.0

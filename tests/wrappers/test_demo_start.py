@@ -66,6 +66,24 @@ def test_a_demo_start_episode_that_finishes_moves_the_start_back(peg_demo):
     assert truncated and env.schedule.episodes == 2 and env.schedule.start == first_start - 5
 
 
+def test_the_dynamic_time_limit_cuts_a_demo_start_episode_and_the_frontier_window_counts_only_its_start(peg_demo):
+    env = wrapped(peg_demo, 1.0, step=5, time_limit_ratio=2.0, count="frontier", sampler="geometric")
+    env.schedule.start = 10  # before the grasp: from the demo's last states the peg is already in
+    lengths, counted = [], []
+    for _ in range(4):
+        _, info = env.reset()
+        start, window_before = info["demo_start"], len(env.schedule.window)
+        for steps in range(1, 151):  # standing still never succeeds: only the time limit ends it
+            _, _, terminated, truncated, step_info = env.step(np.zeros(4, dtype=np.float32))
+            if terminated or truncated:
+                break
+        assert truncated and not terminated and step_info["demo_start"] == start
+        lengths.append((steps, 16 + (peg_demo.num_states - 1 - start) // 2))
+        counted.append((len(env.schedule.window) - window_before, start == env.schedule.start))
+    assert all(steps == limit for steps, limit in lengths)
+    assert all(added == int(at_start) for added, at_start in counted) and env.schedule.episodes == 4
+
+
 def test_a_demo_without_simulator_states_is_refused(peg_demo):
     env = make_env("peg-insert-side", seed=0)
     bare = Demonstration(states=peg_demo.states, feature_names=peg_demo.feature_names, task_id=peg_demo.task_id, placement=peg_demo.placement)

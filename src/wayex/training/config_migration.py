@@ -35,12 +35,14 @@ VERSION_1_DEFAULTS: dict[str, Any] = {
 
 SETTINGS_BEFORE_THEY_EXISTED: dict[str, Any] = {
     "observe_waypoints": False, "threshold_steps": "both", "task_defaults": False, "eval_full_episodes": 0,
-    "preset": "wayex", "floor_on": "every",
+    "preset": "wayex", "floor_on": "every", "demo_start_sampler": "uniform", "demo_start_count": "all",
+    "demo_start_time_limit": None,
 }
 """What a version-1 run did where its config.yaml predates an option (0.1.0's behaviour)."""
 
 ADDED_TO_VERSION_2: dict[tuple[str, ...], Any] = {
     ("target", "floor_on"): "every", ("reward", "retarget"): False, ("target", "mc_bound"): False,
+    ("demo_starts", "sampler"): "uniform", ("demo_starts", "count"): "all", ("demo_starts", "time_limit_ratio"): None,
 }
 """Settings added to version 2's layout after its first files were written, each at what a run
 whose file lacks it trained with (the behaviour from before the setting existed)."""

@@ -44,7 +44,8 @@ SETTINGS: dict[str, tuple[str, ...]] = {
     "expansion_sigma_unit": ("expansion", "sigma_unit"), "expansion_full_share": ("expansion", "full_share"),
     "demo_starts": ("demo_starts", "probability"), "demo_start_step": ("demo_starts", "step"),
     "demo_start_window": ("demo_starts", "window_episodes"), "demo_start_min_success": ("demo_starts", "min_success_rate"),
-    "demo_start_target_entropy": ("demo_starts", "target_entropy"),
+    "demo_start_target_entropy": ("demo_starts", "target_entropy"), "demo_start_sampler": ("demo_starts", "sampler"),
+    "demo_start_count": ("demo_starts", "count"), "demo_start_time_limit": ("demo_starts", "time_limit_ratio"),
     "forward_share": ("forward", "share"), "forward_pool": ("forward", "pool"), "forward_window": ("forward", "window_episodes"),
     **{name: ("agent", name) for name in (
         "algo", "batch_size", "learning_rate", "gamma", "buffer_size", "learning_starts", "tau", "net_arch",

@@ -27,7 +27,10 @@ class DemoStartWrapper(gym.Wrapper):
     (success or time-out) is counted by the schedule.
 
     Every ``info`` of a demo-start episode, the reset's included, carries ``demo_start``: the index
-    of the demo state it started from, and -1 in the other episodes. An episode the forward
+    of the demo state it started from, and -1 in the other episodes. With
+    ``schedule.config.time_limit_ratio``, a demo-start episode is truncated after
+    :meth:`~wayex.curriculum.DemoStartSchedule.time_limit` steps (RFCL's dynamic time limit; the
+    task's own episode length still bounds it, and the others keep it). An episode the forward
     curriculum places from its pool (``--forward-share``: the reset's ``options`` hold
     ``forward_placement``) is left as it is, with no draw. Knowledge expansion does not
     count demo-start episodes (their start is not the start/goal whose noise it widens).
@@ -51,12 +54,14 @@ class DemoStartWrapper(gym.Wrapper):
         self.schedule = schedule
         self.rng = np.random.default_rng(seed)
         self.current_start = -1
+        self.time_limit: int | None = None
+        self.steps = 0
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
         # the ordinary reset first, always: it takes the seed and advances the placement generator
         # alike in both kinds of episode, so the run stays reproducible
         obs, info = self.env.reset(**kwargs)
-        self.current_start = -1
+        self.current_start, self.time_limit, self.steps = -1, None, 0
         pooled = from_forward_pool(kwargs.get("options") or {})  # the forward curriculum's episode
         if not pooled and self.rng.random() < self.schedule.config.probability:
             self.current_start = self.schedule.draw(self.rng)
@@ -64,12 +69,16 @@ class DemoStartWrapper(gym.Wrapper):
             obs, info = self.env.unwrapped.restore_simulator_state(  # type: ignore[attr-defined]
                 self.demo.simulator_states[self.current_start], placement=self.demo.placement
             )
+            self.time_limit = self.schedule.time_limit(self.current_start)
         info["demo_start"] = self.current_start
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
+        self.steps += 1
         info["demo_start"] = self.current_start
+        if self.time_limit is not None and self.steps >= self.time_limit and not terminated:
+            truncated = True
         if (terminated or truncated) and self.current_start >= 0:
-            self.schedule.record(bool(info.get("is_success", False)))
+            self.schedule.record(bool(info.get("is_success", False)), state=self.current_start)
         return obs, reward, terminated, truncated, info
