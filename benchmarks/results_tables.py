@@ -490,8 +490,9 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
     (``--demo-starts 0.5 --forward-share 0.8``, the ``wayex`` preset otherwise, its task's own
     settings included) on ``task``, with the floor on every transition and then on advances only
     (``--floor-on advance``), each without and with the demo retargeted (``--retarget``) and
-    with the Monte-Carlo bound (``--mc-bound``), and without the task's own settings
-    (``--no-task-defaults``); then the task's controls on the same curricula
+    with the Monte-Carlo bound (``--mc-bound``), without the task's own settings
+    (``--no-task-defaults``), with RFCL's stricter demo-start rules (:data:`RFCL_START_RULES`) and
+    with only its dynamic time limit; then the task's controls on the same curricula
     (:data:`CURRICULA_CONTROLS`).
 
     :param task: a task other than door-open (whose runs are in :func:`full_distribution_runs`).
@@ -501,7 +502,9 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
     for option, suffix in (("", ""), (" --retarget", "_retarget"), (" --floor-on advance", "_advance"),
                            (" --floor-on advance --retarget", "_advance_retarget"),
                            (" --floor-on advance --mc-bound", "_advance_mc"),
-                           (" --floor-on advance --no-task-defaults", "_advance_notask")):
+                           (" --floor-on advance --no-task-defaults", "_advance_notask"),
+                           (" --floor-on advance " + RFCL_START_RULES, "_advance_rfcl"),
+                           (" --floor-on advance --demo-start-time-limit 1", "_advance_tl1")):
         config = f"`wayex train {task} --demo-starts 0.5 --forward-share 0.8{option} --torch-threads 1`"
         rows += [(config, str(s), f"{folder.format(suffix, s)}/evaluations.csv") for s in (0, 1, 2)
                  if (RESULTS / folder.format(suffix, s) / "evaluations.csv").is_file()]
@@ -511,6 +514,10 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
                  if (RESULTS / pattern.format(s) / "evaluations.csv").is_file()]
     return rows
 
+
+RFCL_START_RULES = ("--demo-start-sampler geometric --demo-start-count frontier --demo-start-window 3 "
+                    "--demo-start-min-success 1 --demo-start-time-limit 0.5")
+"""RFCL's reverse-curriculum rules as the runs that try them gave them (docs/design.md, "Episodes from later demo states")."""
 
 CURRICULA_CONTROLS = {"pick-and-place": (("her", "pick_and_place_her_ds05fc08_s{}"),)}
 """Per task other than door-open: the baselines run on the recipe's curricula and demos (method, folders' pattern)."""

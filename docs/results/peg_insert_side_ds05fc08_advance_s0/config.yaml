@@ -3,7 +3,7 @@ task: peg-insert-side
 method: wayex
 preset: wayex
 seed: 0
-steps: 800000
+steps: 400000
 demo:
   path: null
   count: 1
