@@ -491,8 +491,8 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
     settings included) on ``task``, with the floor on every transition and then on advances only
     (``--floor-on advance``), each without and with the demo retargeted (``--retarget``) and
     with the Monte-Carlo bound (``--mc-bound``), without the task's own settings
-    (``--no-task-defaults``), with RFCL's stricter demo-start rules (:data:`RFCL_START_RULES`) and
-    with only its dynamic time limit; then the task's controls on the same curricula
+    (``--no-task-defaults``), and with RFCL's stricter demo-start rules (:data:`RFCL_START_RULES`),
+    with and without its dynamic time limit; then the task's controls on the same curricula
     (:data:`CURRICULA_CONTROLS`).
 
     :param task: a task other than door-open (whose runs are in :func:`full_distribution_runs`).
@@ -504,7 +504,7 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
                            (" --floor-on advance --mc-bound", "_advance_mc"),
                            (" --floor-on advance --no-task-defaults", "_advance_notask"),
                            (" --floor-on advance " + RFCL_START_RULES, "_advance_rfcl"),
-                           (" --floor-on advance --demo-start-time-limit 1", "_advance_tl1")):
+                           (" --floor-on advance " + RFCL_START_RULES.replace(" --demo-start-time-limit 0.5", ""), "_advance_rfcl_notl")):
         config = f"`wayex train {task} --demo-starts 0.5 --forward-share 0.8{option} --torch-threads 1`"
         rows += [(config, str(s), f"{folder.format(suffix, s)}/evaluations.csv") for s in (0, 1, 2)
                  if (RESULTS / folder.format(suffix, s) / "evaluations.csv").is_file()]
