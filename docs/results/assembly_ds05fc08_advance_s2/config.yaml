@@ -3,7 +3,7 @@ task: assembly
 method: wayex
 preset: wayex
 seed: 2
-steps: 150000
+steps: 400000
 demo:
   path: null
   count: 1
@@ -41,6 +41,9 @@ demo_starts:
   step: 5
   window_episodes: 10
   min_success_rate: 0.2
+  sampler: uniform
+  count: all
+  time_limit_ratio: null
   target_entropy: null
 forward:
   share: 0.8
