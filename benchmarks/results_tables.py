@@ -491,8 +491,8 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
     settings included) on ``task``, with the floor on every transition and then on advances only
     (``--floor-on advance``), each without and with the demo retargeted (``--retarget``) and
     with the Monte-Carlo bound (``--mc-bound``), without the task's own settings
-    (``--no-task-defaults``), and with RFCL's stricter demo-start rules (:data:`RFCL_START_RULES`),
-    with and without its dynamic time limit; then the task's controls on the same curricula
+    (``--no-task-defaults``), and with RFCL's stricter demo-start rules, with its dynamic time limit
+    (:data:`RFCL_START_RULES`) and without (:data:`RFCL_COUNTING`); then the task's controls on the same curricula
     (:data:`CURRICULA_CONTROLS`).
 
     :param task: a task other than door-open (whose runs are in :func:`full_distribution_runs`).
@@ -504,7 +504,7 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
                            (" --floor-on advance --mc-bound", "_advance_mc"),
                            (" --floor-on advance --no-task-defaults", "_advance_notask"),
                            (" --floor-on advance " + RFCL_START_RULES, "_advance_rfcl"),
-                           (" --floor-on advance " + RFCL_START_RULES.replace(" --demo-start-time-limit 0.5", ""), "_advance_rfcl_notl")):
+                           (" --floor-on advance " + RFCL_COUNTING, "_advance_rfcl_notl")):
         config = f"`wayex train {task} --demo-starts 0.5 --forward-share 0.8{option} --torch-threads 1`"
         rows += [(config, str(s), f"{folder.format(suffix, s)}/evaluations.csv") for s in (0, 1, 2)
                  if (RESULTS / folder.format(suffix, s) / "evaluations.csv").is_file()]
@@ -515,9 +515,11 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
     return rows
 
 
-RFCL_START_RULES = ("--demo-start-sampler geometric --demo-start-count frontier --demo-start-window 3 "
-                    "--demo-start-min-success 1 --demo-start-time-limit 0.5")
-"""RFCL's reverse-curriculum rules as the runs that try them gave them (docs/design.md, "Episodes from later demo states")."""
+RFCL_COUNTING = "--demo-start-sampler geometric --demo-start-count frontier --demo-start-window 3 --demo-start-min-success 1"
+"""RFCL's draws and counting of the demo-start curriculum, as the runs that try them gave them."""
+
+RFCL_START_RULES = RFCL_COUNTING + " --demo-start-time-limit 0.5"
+"""RFCL's reverse-curriculum rules with its dynamic time limit (docs/design.md, "Episodes from later demo states")."""
 
 CURRICULA_CONTROLS = {"pick-and-place": (("her", "pick_and_place_her_ds05fc08_s{}"),)}
 """Per task other than door-open: the baselines run on the recipe's curricula and demos (method, folders' pattern)."""
