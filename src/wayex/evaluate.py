@@ -257,9 +257,12 @@ def _checked_run(folder: Path, *, best: bool) -> tuple[TrainConfig, Any, Any, An
 
 
 @contextlib.contextmanager
-def _opened_run(folder: Path, *, best: bool, seed: int) -> Iterator[tuple[TrainConfig, Any, Any, Any, float, bool, Any]]:
+def opened_run(folder: Path, *, best: bool, seed: int) -> Iterator[tuple[TrainConfig, Any, Any, Any, float, bool, Any]]:
     """A checked run folder loaded, with a task env to evaluate it in (closed on exit): config,
     model, demo, rewarder, trained sigma, whether the run finished, env.
+
+    What :func:`evaluate_run`, :func:`map_run` and :func:`profile_run` share, and what a script
+    that plays its own episodes with a run's policy needs (``benchmarks/feature_weights.py``).
 
     :param folder: a folder written by ``wayex train``.
     :param best: the best policy (``best_model.zip``) and its sigma, not the last.
@@ -303,7 +306,7 @@ def evaluate_run(
     if episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
     folder = Path(run_dir)
-    with _opened_run(folder, best=best, seed=seed) as (config, model, demo, rewarder, sigma, finished, env):
+    with opened_run(folder, best=best, seed=seed) as (config, model, demo, rewarder, sigma, finished, env):
         common = dict(episodes=episodes, demo_placement=demo.placement, deterministic=deterministic, seed=seed,
                       rewarder=rewarder)
         placements = {
@@ -336,7 +339,7 @@ def map_run(
     from wayex.success_map import success_map, write_success_map
 
     folder = Path(run_dir)
-    with _opened_run(folder, best=best, seed=seed) as (_, model, demo, _, _, finished, env):
+    with opened_run(folder, best=best, seed=seed) as (_, model, demo, _, _, finished, env):
         result = success_map(model, env, demo_placement=demo.placement, grid=grid, episodes=episodes, seed=seed,
                              deterministic=deterministic)
     stem = folder / (f"map_{result.names[0]}_{result.names[1]}_g{grid}_n{episodes}"
@@ -397,7 +400,7 @@ def profile_run(
 
     check_profile_settings(stride=stride, episodes=episodes)
     folder = Path(run_dir)
-    with _opened_run(folder, best=best, seed=seed) as (config, model, demo, rewarder, _, finished, env):
+    with opened_run(folder, best=best, seed=seed) as (config, model, demo, rewarder, _, finished, env):
         result = demo_state_profile(model, env, demo, rewarder=rewarder, stride=stride, episodes=episodes, seed=seed,
                                     deterministic=deterministic,
                                     curriculum_start=_curriculum_start(folder, config, best=best))
