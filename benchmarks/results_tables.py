@@ -492,7 +492,8 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
     (``--floor-on advance``), each without and with the demo retargeted (``--retarget``) and
     with the Monte-Carlo bound (``--mc-bound``), without the task's own settings
     (``--no-task-defaults``), and with RFCL's stricter demo-start rules, with its dynamic time limit
-    (:data:`RFCL_START_RULES`) and without (:data:`RFCL_COUNTING`); then the task's controls on the same curricula
+    (:data:`RFCL_START_RULES`) and without (:data:`RFCL_COUNTING`), and with the hand's height
+    weighed twice (:data:`HAND_HEIGHT_WEIGHT`); then the task's controls on the same curricula
     (:data:`CURRICULA_CONTROLS`).
 
     :param task: a task other than door-open (whose runs are in :func:`full_distribution_runs`).
@@ -504,7 +505,8 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
                            (" --floor-on advance --mc-bound", "_advance_mc"),
                            (" --floor-on advance --no-task-defaults", "_advance_notask"),
                            (" --floor-on advance " + RFCL_START_RULES, "_advance_rfcl"),
-                           (" --floor-on advance " + RFCL_COUNTING, "_advance_rfcl_notl")):
+                           (" --floor-on advance " + RFCL_COUNTING, "_advance_rfcl_notl"),
+                           (" --floor-on advance " + HAND_HEIGHT_WEIGHT.get(task, ""), "_advance_zw2")):
         config = f"`wayex train {task} --demo-starts 0.5 --forward-share 0.8{option} --torch-threads 1`"
         rows += [(config, str(s), f"{folder.format(suffix, s)}/evaluations.csv") for s in (0, 1, 2)
                  if (RESULTS / folder.format(suffix, s) / "evaluations.csv").is_file()]
@@ -520,6 +522,10 @@ RFCL_COUNTING = "--demo-start-sampler geometric --demo-start-count frontier --de
 
 RFCL_START_RULES = RFCL_COUNTING + " --demo-start-time-limit 0.5"
 """RFCL's reverse-curriculum rules with its dynamic time limit (docs/design.md, "Episodes from later demo states")."""
+
+HAND_HEIGHT_WEIGHT = {"peg-insert-side": "--feature-scale 1 1 2 1 2 2 1"}
+"""Per task: the feature weights with the hand's height over the object weighed twice, as the runs
+that try it gave them (docs/design.md, "Thresholds (Eq. 2)": choosing a weight)."""
 
 CURRICULA_CONTROLS = {"pick-and-place": (("her", "pick_and_place_her_ds05fc08_s{}"),)}
 """Per task other than door-open: the baselines run on the recipe's curricula and demos (method, folders' pattern)."""
