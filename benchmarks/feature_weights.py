@@ -38,7 +38,6 @@ from wayex.io import write_json_atomic
 from wayex.reward import WaypointRewarder
 from wayex.tasks import get_task
 from wayex.training import resolve_config
-from wayex.training.evaluation import highest_entered_waypoint, play_episode
 from wayex.training.run import build_rewarder
 
 
@@ -74,7 +73,7 @@ def box_share(rewarder: WaypointRewarder, states: np.ndarray, *, from_demo_state
     start = None if from_demo_state else states[0]
     scores = rewarder.score(counted, start_features=start)
     return {"in_box_share": float(np.mean([score.proximal for score in scores])),
-            "highest_waypoint": highest_entered_waypoint(rewarder, counted, from_demo_state=from_demo_state)}
+            "highest_waypoint": max((score.index for score in scores if score.proximal), default=-1)}
 
 
 class NoisyExpert:
@@ -125,8 +124,7 @@ def policy_episodes(run: Path, *, from_states: list[int], episodes: int, seed: i
 
     :return: the run's config, its demo, and per episode its start state, features and success.
     """
-    import torch
-
+    from wayex.demo_state_profile import play_from_demo_state
     from wayex.evaluate import opened_run
 
     played = []
@@ -134,12 +132,8 @@ def policy_episodes(run: Path, *, from_states: list[int], episodes: int, seed: i
         for start in from_states:
             if not 0 <= start < demo.num_states:
                 raise ValueError(f"--from-states: the run's demo has states 0-{demo.num_states - 1}, got {start}")
-            torch.manual_seed(seed + start)
-            for _ in range(episodes):
-                obs, _ = env.restore_simulator_state(demo.simulator_states[start], placement=demo.placement)
-                if callable(getattr(model, "reset", None)):
-                    model.reset(from_demo_state=True)
-                episode = play_episode(model, env, obs, deterministic=False, keep_features=True)
+            for episode in play_from_demo_state(model, env, demo, start, episodes=episodes, seed=seed,
+                                                deterministic=False, keep_features=True):
                 played.append({"start": start, "features": episode.features, "success": episode.success})
     return config, demo, played
 

@@ -500,13 +500,15 @@ def curricula_runs(task: str) -> list[tuple[str, str, str]]:
     """
     folder = task.replace("-", "_") + "_ds05fc08{}_s{}"
     rows = []
-    for option, suffix in (("", ""), (" --retarget", "_retarget"), (" --floor-on advance", "_advance"),
-                           (" --floor-on advance --retarget", "_advance_retarget"),
-                           (" --floor-on advance --mc-bound", "_advance_mc"),
-                           (" --floor-on advance --no-task-defaults", "_advance_notask"),
-                           (" --floor-on advance " + RFCL_START_RULES, "_advance_rfcl"),
-                           (" --floor-on advance " + RFCL_COUNTING, "_advance_rfcl_notl"),
-                           (" --floor-on advance " + HAND_HEIGHT_WEIGHT.get(task, ""), "_advance_zw2")):
+    variants = [("", ""), (" --retarget", "_retarget"), (" --floor-on advance", "_advance"),
+                (" --floor-on advance --retarget", "_advance_retarget"),
+                (" --floor-on advance --mc-bound", "_advance_mc"),
+                (" --floor-on advance --no-task-defaults", "_advance_notask"),
+                (" --floor-on advance " + RFCL_START_RULES, "_advance_rfcl"),
+                (" --floor-on advance " + RFCL_COUNTING, "_advance_rfcl_notl")]
+    if task in HAND_HEIGHT_WEIGHT:
+        variants.append((" --floor-on advance " + HAND_HEIGHT_WEIGHT[task], "_advance_zw2"))
+    for option, suffix in variants:
         config = f"`wayex train {task} --demo-starts 0.5 --forward-share 0.8{option} --torch-threads 1`"
         rows += [(config, str(s), f"{folder.format(suffix, s)}/evaluations.csv") for s in (0, 1, 2)
                  if (RESULTS / folder.format(suffix, s) / "evaluations.csv").is_file()]

@@ -24,7 +24,7 @@ from wayex.demo import Demonstration
 from wayex.io import atomic_path, write_text_atomic
 from wayex.reward import WaypointRewarder
 from wayex.tasks.base import TaskEnv
-from wayex.training.evaluation import highest_entered_waypoint, play_episode
+from wayex.training.evaluation import Episode, highest_entered_waypoint, play_episode
 
 
 @dataclass(frozen=True)
@@ -130,35 +130,55 @@ def demo_state_profile(
     :raises ValueError: if the demo has no simulator states, the env restores none, ``stride`` < 1 or
         ``episodes`` < 1.
     """
+    check_profile_settings(stride=stride, episodes=episodes)
+    states = start_states(demo.num_states, stride)
+    success, reached = np.zeros(len(states)), np.full(len(states), -1.0)
+    for row, start in enumerate(states):
+        played = play_from_demo_state(model, env, demo, int(start), episodes=episodes, seed=seed,
+                                      deterministic=deterministic, keep_features=rewarder is not None)
+        success[row] = float(np.mean([episode.success for episode in played]))
+        if rewarder is not None:  # the restored state lies in its own box: only where the policy goes counts
+            reached[row] = float(np.mean([highest_entered_waypoint(rewarder, episode.features[1:], from_demo_state=True)
+                                          for episode in played]))
+    return DemoStateProfile(states=states, success=success, mean_best_waypoint=reached, episodes=episodes,
+                            num_states=demo.num_states, curriculum_start=curriculum_start)
+
+
+def play_from_demo_state(
+    model: Any, env: TaskEnv, demo: Demonstration, start: int, *, episodes: int, seed: int, deterministic: bool,
+    keep_features: bool,
+) -> list[Episode]:
+    """Play ``episodes`` whole episodes of ``model`` from the demo's state ``start``, as training's demo starts do.
+
+    :param model: anything with SB3's ``predict``; its ``reset(from_demo_state=True)``, if it has a
+        ``reset``, is called at the start of every episode.
+    :param env: an unwrapped task env that restores simulator states.
+    :param demo: the demonstration, with its simulator states and placement.
+    :param start: the index of the demo state to start from.
+    :param episodes: how many episodes.
+    :param seed: torch's sampling of stochastic actions is seeded with ``seed + start`` first.
+    :param deterministic: use the mean action.
+    :param keep_features: keep every state's features in the episodes.
+    :raises ValueError: if the demo has no simulator states or the env restores none.
+    """
     import torch
 
-    check_profile_settings(stride=stride, episodes=episodes)
     if demo.simulator_states is None or demo.placement is None:
         raise ValueError(
             "the run's demonstration holds no simulator states to start episodes from: record it with "
             "`wayex demo record` on a Meta-World, Fetch or robosuite task"
         )
-    states = start_states(demo.num_states, stride)
-    success, reached = np.zeros(len(states)), np.full(len(states), -1.0)
-    for row, start in enumerate(states):
-        torch.manual_seed(seed + int(start))
-        hits, best = [], []
-        for _ in range(episodes):
-            try:
-                obs, _ = env.restore_simulator_state(demo.simulator_states[start], placement=demo.placement)
-            except NotImplementedError as error:
-                raise ValueError(f"no episode can start from a demo state here: {error}") from None
-            if callable(getattr(model, "reset", None)):
-                model.reset(from_demo_state=True)
-            episode = play_episode(model, env, obs, deterministic=deterministic, keep_features=rewarder is not None)
-            hits.append(episode.success)
-            if rewarder is not None:  # the restored state lies in its own box: only where the policy goes counts
-                best.append(highest_entered_waypoint(rewarder, episode.features[1:], from_demo_state=True))
-        success[row] = float(np.mean(hits))
-        if best:
-            reached[row] = float(np.mean(best))
-    return DemoStateProfile(states=states, success=success, mean_best_waypoint=reached, episodes=episodes,
-                            num_states=demo.num_states, curriculum_start=curriculum_start)
+    torch.manual_seed(seed + start)
+    played = []
+    for _ in range(episodes):
+        try:
+            obs, _ = env.restore_simulator_state(demo.simulator_states[start], placement=demo.placement)
+        except NotImplementedError as error:
+            raise ValueError(f"no episode can start from a demo state here: {error}") from None
+        if callable(getattr(model, "reset", None)):
+            model.reset(from_demo_state=True)
+        played.append(play_episode(model, env, obs, deterministic=deterministic, keep_features=keep_features))
+    return played
 
 
 def plot_demo_state_profile(result: DemoStateProfile, out_png: str | Path, *, title: str = "") -> None:
