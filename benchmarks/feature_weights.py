@@ -35,9 +35,9 @@ import numpy as np
 from wayex.experts import record_demos
 from wayex.experts.recording import expert_for, rollout
 from wayex.io import write_json_atomic
-from wayex.reward import WaypointRewarder
 from wayex.tasks import get_task
 from wayex.training import resolve_config
+from wayex.training.evaluation import BoxShare, box_share
 from wayex.training.run import build_rewarder
 
 
@@ -57,23 +57,6 @@ def weighted_scale(scale: tuple[float, ...], feature_names: tuple[str, ...], fea
     weights = list(scale)
     weights[feature_names.index(feature)] = float(weight)
     return tuple(weights)
-
-
-def box_share(rewarder: WaypointRewarder, states: np.ndarray, *, from_demo_state: bool) -> dict[str, float]:
-    """How much of one episode lies in the demo's boxes.
-
-    :param rewarder: the rewarder that holds the boxes.
-    :param states: the episode's features, shape (N, K), unscaled, its first state included.
-    :param from_demo_state: the episode started from one of the demo's own states, which lies in
-        its own box: only the states after it count, scored against the demo's own path.
-    :return: ``in_box_share`` (the share of its states in a box) and ``highest_waypoint`` (the
-        highest waypoint whose box it entered, -1: none).
-    """
-    counted = states[1:] if from_demo_state else states
-    start = None if from_demo_state else states[0]
-    scores = rewarder.score(counted, start_features=start)
-    return {"in_box_share": float(np.mean([score.proximal for score in scores])),
-            "highest_waypoint": max((score.index for score in scores if score.proximal), default=-1)}
 
 
 class NoisyExpert:
@@ -138,9 +121,9 @@ def policy_episodes(run: Path, *, from_states: list[int], episodes: int, seed: i
     return config, demo, played
 
 
-def _summary(rows: list[dict[str, float]], successes: list[bool]) -> dict[str, Any]:
-    return {"mean_in_box_share": float(np.mean([row["in_box_share"] for row in rows])),
-            "mean_highest_waypoint": float(np.mean([row["highest_waypoint"] for row in rows])),
+def _summary(rows: list[BoxShare], successes: list[bool]) -> dict[str, Any]:
+    return {"mean_in_box_share": float(np.mean([row.in_box_share for row in rows])),
+            "mean_highest_waypoint": float(np.mean([row.highest_waypoint for row in rows])),
             "successes": int(sum(successes)), "episodes": len(rows)}
 
 

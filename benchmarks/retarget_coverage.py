@@ -25,21 +25,22 @@ import numpy as np
 
 from wayex.experts import record_demos
 from wayex.io import write_json_atomic
+from wayex.reward import WaypointRewarder
 from wayex.training import resolve_config
+from wayex.training.evaluation import box_share
 from wayex.training.run import build_rewarder
 
 
-def episode_coverage(rewarder: Any, states: np.ndarray) -> dict[str, float]:
+def episode_coverage(rewarder: WaypointRewarder, states: np.ndarray) -> dict[str, float]:
     """What one episode's states earn from the rewarder's boxes, scored from the episode's first state.
 
-    :param rewarder: a :class:`~wayex.reward.WaypointRewarder`.
+    :param rewarder: the rewarder that holds the boxes.
     :param states: the episode's features, shape (N, K), unscaled.
     """
-    scores = rewarder.score(states, start_features=states[0])
-    entered = [score.index for score in scores if score.proximal]
-    highest = max(entered, default=-1)
+    share = box_share(rewarder, states)
+    highest = share.highest_waypoint
     return {
-        "proximal_share": len(entered) / len(scores),
+        "proximal_share": share.in_box_share,
         "highest_waypoint": highest,
         "highest_value": float(rewarder.values[highest]) if highest >= 0 else float(rewarder.far_value),
     }

@@ -137,11 +137,8 @@ def test_the_mc_bound_table_pairs_each_recipe_run_with_its_bound_run_over_their_
     assert row[:7] == ["| rs-lift", "0", "0-10k", "not reached / 5k", "0.30 / 0.60", "0.20 / 0.40", "10k / 5k"]
 
 
-def test_a_feature_weight_shrinks_that_features_box_and_no_other(point_demo_states):
-    import numpy as np
+def test_a_feature_weight_replaces_only_that_features_weight():
     import pytest
-
-    from wayex.reward import WaypointRewardConfig, WaypointRewarder
 
     weights = _load("feature_weights")
     assert weights.weighted_scale((1.0, 1.0), ("x", "y"), "y", 2.0) == (1.0, 2.0)
@@ -149,13 +146,3 @@ def test_a_feature_weight_shrinks_that_features_box_and_no_other(point_demo_stat
         weights.weighted_scale((1.0, 1.0), ("x", "y"), "z", 2.0)
     with pytest.raises(ValueError, match="must be > 0"):
         weights.weighted_scale((1.0, 1.0), ("x", "y"), "y", 0.0)
-    config = WaypointRewardConfig(gamma=0.9, max_episode_steps=20, initial_threshold=0.02, threshold_step_multiplier=0.0)
-    high = point_demo_states + np.array([0.0, 0.015])  # the demo's path, 1.5 cm off in y
-    for scale, in_box in (((1.0, 1.0), 1.0), ((2.0, 1.0), 1.0), ((1.0, 2.0), 0.0)):
-        rewarder = WaypointRewarder(demo_features=point_demo_states, config=config, feature_scale=np.array(scale))
-        assert weights.box_share(rewarder, high, from_demo_state=False)["in_box_share"] == in_box
-    rewarder = WaypointRewarder(demo_features=point_demo_states, config=config)
-    off = point_demo_states[3:] + np.array([0.0, 0.05])
-    from_third = np.vstack([point_demo_states[2], off])  # restored at the demo's state 2, then off its boxes
-    assert weights.box_share(rewarder, from_third, from_demo_state=True) == {"in_box_share": 0.0, "highest_waypoint": -1}
-    assert weights.box_share(rewarder, from_third, from_demo_state=False)["in_box_share"] == 1 / 7  # the start counted

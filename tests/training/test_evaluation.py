@@ -3,7 +3,9 @@ from __future__ import annotations
 import numpy as np
 
 from wayex.reward import WaypointRewardConfig, WaypointRewarder
-from wayex.training.evaluation import evaluate, highest_entered_waypoint
+import pytest
+
+from wayex.training.evaluation import BoxShare, box_share, evaluate, highest_entered_waypoint
 
 
 class TowardsTheOrigin:
@@ -122,3 +124,31 @@ def test_the_highest_entered_waypoint_of_a_retargeting_rewarder_counts_from_the_
     episode = retargeting.retargeted_waypoints(np.array([0.4, 0.3]))[:6]  # six states along the retargeted path
     assert highest_entered_waypoint(retargeting, episode) == 5
     assert highest_entered_waypoint(plain, episode) == -1
+
+
+def test_a_feature_weight_shrinks_that_features_box_and_no_other(point_demo_states):
+    config = WaypointRewardConfig(gamma=0.9, max_episode_steps=20, initial_threshold=0.02, threshold_step_multiplier=0.0)
+    high = point_demo_states + np.array([0.0, 0.015])  # the demo's path, 1.5 cm off in y
+    for scale, in_box in (((1.0, 1.0), 1.0), ((2.0, 1.0), 1.0), ((1.0, 2.0), 0.0)):
+        rewarder = WaypointRewarder(demo_features=point_demo_states, config=config, feature_scale=np.array(scale))
+        assert box_share(rewarder, high).in_box_share == in_box
+
+
+def test_an_episode_from_a_demo_state_counts_only_the_states_after_it(point_demo_states):
+    rewarder = WaypointRewarder(demo_features=point_demo_states,
+                                config=WaypointRewardConfig(gamma=0.9, max_episode_steps=20, initial_threshold=0.02,
+                                                            threshold_step_multiplier=0.0))
+    off = point_demo_states[3:] + np.array([0.0, 0.05])
+    from_third = np.vstack([point_demo_states[2], off])  # restored at the demo's state 2, then off its boxes
+    assert box_share(rewarder, from_third, from_demo_state=True) == BoxShare(in_box_share=0.0, highest_waypoint=-1)
+    assert box_share(rewarder, from_third) == BoxShare(in_box_share=1 / 7, highest_waypoint=2)  # the start counted
+    with pytest.raises(ValueError, match="a state to count"):
+        box_share(rewarder, from_third[:1], from_demo_state=True)
+
+
+def test_the_box_share_of_a_retargeting_rewarder_counts_along_the_path_from_the_episode_s_start(point_demo_states):
+    config = dict(gamma=0.9, max_episode_steps=20, initial_threshold=0.02, threshold_step_multiplier=0.0)
+    retargeting = WaypointRewarder(demo_features=point_demo_states, config=WaypointRewardConfig(**config, retarget=True))
+    episode = retargeting.retargeted_waypoints(np.array([0.4, 0.3]))[:6]
+    assert box_share(retargeting, episode) == BoxShare(in_box_share=1.0, highest_waypoint=5)
+    assert box_share(retargeting, episode, from_demo_state=True).in_box_share < 1.0  # the demo's own path instead

@@ -64,6 +64,43 @@ def highest_entered_waypoint(rewarder: WaypointRewarder, features: np.ndarray, *
 
 
 @dataclass(frozen=True)
+class BoxShare:
+    """How much of one episode lies in the demo's waypoint boxes (Eq. 2), by :func:`box_share`."""
+
+    in_box_share: float
+    """The share of the episode's counted states inside a box."""
+    highest_waypoint: int
+    """The highest waypoint whose box a counted state is in (-1: none)."""
+
+
+def box_share(rewarder: WaypointRewarder, features: np.ndarray, *, from_demo_state: bool = False) -> BoxShare:
+    """The share of one episode's states inside the demo's boxes and the highest waypoint it entered,
+    without side effects.
+
+    >>> from wayex.reward import WaypointRewardConfig
+    >>> rewarder = WaypointRewarder(demo_features=np.array([[0.0], [0.1], [0.2]]),
+    ...                             config=WaypointRewardConfig(initial_threshold=0.02, threshold_step_multiplier=0))
+    >>> box_share(rewarder, np.array([[0.01], [0.11], [0.16], [0.5]]))
+    BoxShare(in_box_share=0.5, highest_waypoint=1)
+
+    :param rewarder: the rewarder whose boxes count (its thresholds as they are now).
+    :param features: shape (N, K), the episode's features, its first state included, unscaled; a
+        retargeting rewarder (``config.retarget``) measures them against the demo's path carried
+        over to the first of them, as in training.
+    :param from_demo_state: the episode started from one of the demo's own states (``--demo-starts``),
+        which lies in its own box: only the states after it count, measured against the demo's own
+        path, as in training.
+    """
+    states = np.asarray(features, dtype=np.float64)
+    counted = states[1:] if from_demo_state else states
+    if len(counted) == 0:
+        raise ValueError(f"box_share needs an episode with a state to count, got features of shape {states.shape}")
+    scores = rewarder.score(counted, start_features=None if from_demo_state else states[0])
+    return BoxShare(in_box_share=float(np.mean([score.proximal for score in scores])),
+                    highest_waypoint=max((score.index for score in scores if score.proximal), default=-1))
+
+
+@dataclass(frozen=True)
 class Episode:
     """One episode played to its end by :func:`play_episode`."""
 
