@@ -466,6 +466,7 @@ SPARSE_FORWARD_DEMO_STARTS = ("`wayex train door-open --method sac-sparse --demo
                               "(SAC (S), the control: the same curricula and demo, no waypoint reward)")
 MCAC_FORWARD_DEMO_STARTS = ("`wayex train door-open --method sac-mcac --demo-starts 0.5 --forward-share 0.8 --torch-threads 1` "
                             "(SAC + MCAC, a control that reads the demo's actions: the same curricula and demo)")
+CROSSQ_FORWARD_DEMO_STARTS = "`wayex train door-open --algo crossq --demo-starts 0.5 --forward-share 0.8 --torch-threads 1`"
 FORWARD_DEMO_STARTS_MC = "`wayex train door-open --demo-starts 0.5 --forward-share 0.8 --mc-bound --torch-threads 1`"
 AWAC_FORWARD_DEMO_STARTS = ("`wayex train door-open --method awac --demo-starts 0.5 --forward-share 0.8 --torch-threads 1` "
                             "(AWAC, a control that reads the demo's actions: 25k pre-training steps on it, the same curricula)")
@@ -478,6 +479,7 @@ def full_distribution_runs() -> list[tuple[str, str, str]]:
                 (FORWARD_DEMO_STARTS, "door_open_ds05fc08_s{}"), (FORWARD_DEMO_STARTS_NO_FAR, "door_open_ds05fc08_nofar_s{}"),
                 (FORWARD_DEMO_STARTS_ADVANCE, "door_open_ds05fc08_advance_s{}"),
                 (FORWARD_DEMO_STARTS_MC, "door_open_ds05fc08_mc_s{}"),
+                (CROSSQ_FORWARD_DEMO_STARTS, "door_open_crossq_ds05fc08_s{}"),
                 (SPARSE_FORWARD_DEMO_STARTS, "door_open_sac_sparse_ds05fc08_s{}"),
                 (MCAC_FORWARD_DEMO_STARTS, "door_open_sac_mcac_ds05fc08_s{}"),
                 (AWAC_FORWARD_DEMO_STARTS, "door_open_awac_ds05fc08_s{}")]
@@ -567,17 +569,29 @@ HEADLINE_HEADER = ["task", "bar, full distribution", "seeds run", "seeds at the 
                    "files"]
 
 
-def recipe_folder(task: str) -> str:
-    """The folders' pattern of a task's recipe runs (``{}``: the seed): ``_advance`` where
-    ``wayex train TASK`` pays the floor on advances only (the recipe's), none where the task's own
-    settings keep it on every transition (door-open); then ``_retarget`` where they retarget the
-    demo (pick-and-place)."""
+def options_folder(task: str) -> str:
+    """The folders' pattern of a task's runs with the recipe's options and the task's own settings
+    (``{}``: the seed): ``_advance`` where ``wayex train TASK`` pays the floor on advances only (the
+    recipe's), none where the task's own settings keep it on every transition (door-open); then
+    ``_retarget`` where they retarget the demo (pick-and-place)."""
     from wayex.training import resolve_config
 
     config = resolve_config(task=task)
     floor = "_advance" if config.target.floor_on == "advance" else ""
     retarget = "_retarget" if config.reward.retarget else ""
     return task.replace("-", "_") + f"_ds05fc08{floor}{retarget}_s{{}}"
+
+
+DROPPED_TASK_SETTINGS = {"rs-lift": "rs_lift_ds05fc08_advance_notask_s{}"}
+"""Per task whose own settings the recipe made unnecessary: the folders' pattern of its runs
+without them (``--no-task-defaults``), which is what ``wayex train TASK`` runs now."""
+
+
+def recipe_folder(task: str) -> str:
+    """The folders' pattern of a task's recipe runs, what ``wayex train TASK`` runs today
+    (``{}``: the seed): :data:`DROPPED_TASK_SETTINGS`' where the task's settings were dropped, else
+    :func:`options_folder`'s."""
+    return DROPPED_TASK_SETTINGS.get(task, options_folder(task))
 
 
 def first_row(rows: list[dict], column: str, level: float) -> dict | None:
@@ -652,7 +666,7 @@ def mc_bound_pairs() -> list[tuple[str, int, str, str]]:
     same run with ``--mc-bound`` (the same seed, demo and options otherwise)."""
     pairs = []
     for task in HEADLINE_BARS:
-        without = recipe_folder(task)
+        without = options_folder(task)  # the bound was paired with the task's settings of its day
         with_bound = without.replace("_s{}", "_mc_s{}")
         pairs += [(task, s, without.format(s), with_bound.format(s)) for s in (0, 1, 2)
                   if all((RESULTS / f.format(s) / "evaluations.csv").is_file() for f in (without, with_bound))]
@@ -675,6 +689,36 @@ def mc_bound_table() -> str:
             " / ".join(_step_reached(r, "success_demo", 0.8) for r in runs),
             ", ".join(f"[{f}]({LINK_PREFIX}{f}/)" for f in (without, with_bound)),
         ]) + " |")
+    return "\n".join(lines)
+
+
+BASE_HEADER = ["seed", "base", "steps run", "steps to 80 %, full distribution", "wall-clock to it, min",
+               "steps to 80 % at the demo", "wall-clock to it, min", "best full distribution", "env steps/s over the run",
+               "files"]
+
+BASES = (("SAC", "door_open_ds05fc08_s{}"), ("CrossQ", "door_open_crossq_ds05fc08_s{}"))
+"""The bases WayEx runs on against each other on door-open (the recipe; ``--algo crossq`` for CrossQ), with their folders' pattern."""
+
+
+def base_table() -> str:
+    """WayEx on SAC against WayEx on CrossQ (``--algo crossq``, a 256-wide critic), door-open, the
+    same seeds, demos and recipe: env steps and wall-clock minutes to 80 % of the full distribution
+    and at the demo, for every seed whose CrossQ run is committed."""
+    lines = ["| " + " | ".join(BASE_HEADER) + " |", "|" + "---|" * len(BASE_HEADER)]
+    for seed in (0, 1, 2):
+        if not (RESULTS / BASES[1][1].format(seed) / "evaluations.csv").is_file():
+            continue
+        for base, pattern in BASES:
+            folder = pattern.format(seed)
+            rows = read_evaluations(RESULTS / folder / "evaluations.csv")
+            cells = []
+            for column in ("success_full", "success_demo"):
+                hit = first_row(rows, column, 0.8)
+                cells += [k(hit["timesteps"]), minutes(hit["wall_time"])] if hit else [f"not in {k(rows[-1]['timesteps'])}", "-"]
+            lines.append("| " + " | ".join([
+                str(seed), base, k(rows[-1]["timesteps"]), *cells, f"{max(r['success_full'] for r in rows):.2f}",
+                f"{rows[-1]['timesteps'] / rows[-1]['wall_time']:.0f}", f"[{folder}]({LINK_PREFIX}{folder}/)",
+            ]) + " |")
     return "\n".join(lines)
 
 
@@ -740,6 +784,7 @@ def blocks() -> dict[str, str]:
         "headline": headline_table(),
         "full-distribution": full_distribution_table(full_distribution_runs()),
         "mc-bound": mc_bound_table(),
+        "bases": base_table(),
         "door-open-branches": door_open_branches(),
         "door-open": table(door_open()),
         "door-open-controls": control_table(door_open_controls()),

@@ -88,6 +88,8 @@ def test_the_headline_row_counts_the_seeds_that_reached_the_bar_within_the_budge
     assert tables.headline_row("assembly")[3:5] == ["1 of 1", "205k"]
     assert tables.recipe_folder("rs-door") == "rs_door_ds05fc08_advance_s{}" and tables.recipe_folder("door-open") == "door_open_ds05fc08_s{}"
     assert tables.recipe_folder("pick-and-place") == "pick_and_place_ds05fc08_advance_retarget_s{}"  # its own retargeting
+    assert tables.recipe_folder("rs-lift") == "rs_lift_ds05fc08_advance_notask_s{}"  # its settings dropped: the runs without them
+    assert tables.options_folder("rs-lift") == "rs_lift_ds05fc08_advance_s{}"
 
 
 def test_retarget_coverage_counts_an_off_demo_episode_only_where_the_demo_is_carried_over_to_it(point_demo_states):

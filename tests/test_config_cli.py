@@ -72,8 +72,8 @@ def test_a_setting_of_a_part_that_is_off_is_refused_when_given_and_dropped_when_
         resolve_config(near_value_slope=0, near_window=3)
     with pytest.raises(ConfigError, match="--expansion-window shapes a part that is off: turn it on with --expansion"):
         resolve_config(expansion=False, expansion_window=10)
-    # a part the user turns off drops the task's settings for it (rs-lift's near window and inside progress)
-    config = resolve_config(task="rs-lift", near_value_slope=0, inside_progress=0)
+    # a part the user turns off drops the task's settings for it (peg-insert-side's near window and inside progress)
+    config = resolve_config(task="peg-insert-side", near_value_slope=0, inside_progress=0)
     assert config.reward.near is None and config.reward.inside is None
 
 
@@ -100,11 +100,11 @@ def test_an_option_given_at_the_librarys_default_beats_the_tasks_own_setting(mon
         evaluations = [{"success_demo": 0.0, "sigma": 0.0, "success_sigma": 0.0}]
 
     monkeypatch.setattr(wayex.training, "train", lambda config: configs.append(config) or Result())
-    assert main(["train", "rs-lift", "--inside-progress", "0"]) == 0  # rs-lift's own: 1.0
-    assert main(["train", "rs-lift"]) == 0
+    assert main(["train", "peg-insert-side", "--inside-progress", "0"]) == 0  # peg-insert-side's own: 1.0
+    assert main(["train", "peg-insert-side"]) == 0
     assert main(["train", "assembly", "--demo-starts", "0", "--steps", "100000"]) == 0  # assembly's own: 0.5, 150k
     assert main(["train", "assembly"]) == 0
-    assert main(["train", "rs-lift", "--target-entropy", "none"]) == 0  # rs-lift's own: 0; none: SB3's
+    assert main(["train", "peg-insert-side", "--target-entropy", "none"]) == 0  # peg-insert-side's own: 0; none: SB3's
     flat = [flatten(c) for c in configs]
     assert [c["inside_progress"] for c in flat[:2]] == [0.0, 1.0]
     assert [(c["demo_starts"], c["steps"]) for c in flat[2:4]] == [(0.0, 100_000), (0.5, 150_000)]

@@ -88,11 +88,11 @@ def test_config_yaml_carries_its_schema_version_and_a_newer_one_is_refused():
 def test_a_version_1_config_keeps_what_it_ran_with_whatever_today_s_defaults_are():
     # growth on (eps 0.001) capped at 1x was version 1's default: off in effect, but kept as written;
     # a key it lacks ran at version 1's default, not at today's
-    data = {"task": "rs-lift", "method": "wayex", "seed": 4, "threshold_growth": 0.001, "max_threshold_growth": 1.0,
+    data = {"task": "peg-insert-side", "method": "wayex", "seed": 4, "threshold_growth": 0.001, "max_threshold_growth": 1.0,
             "growth_window": 5, "task_defaults": True}
     config = TrainConfig.from_dict(data)
     assert config.reward.growth is not None and (config.reward.growth.window, config.reward.growth.max_growth) == (5, 1.0)
-    assert config.reward.near.window == 5  # rs-lift's own near window: the key is missing and task_defaults is on
+    assert config.reward.near.window == 13  # peg-insert-side's own near window: the key is missing and task_defaults is on
     assert config.reward.threshold_steps == "both" and config.eval.full_episodes == 0  # the settings before they existed
 
 

@@ -259,15 +259,16 @@ def test_a_task_can_set_sacs_entropy_target_and_the_option_overrides_it():
 
 
 def test_a_task_starts_from_its_own_train_settings_and_the_user_overrides_them():
-    config = flatten(resolve_config(task="rs-lift"))
-    assert (config["near_window"], config["inside_progress"], config["target_entropy"]) == (5, 1.0, 0.0)  # tasks/robosuite.py
-    assert _setting("inside_progress", task="rs-lift", inside_progress=0.5, near_window=2) == 0.5
-    assert _setting("near_window", task="rs-lift", near_window=2) == 2
-    library = flatten(resolve_config(task="rs-lift", task_defaults=False))
+    config = flatten(resolve_config(task="peg-insert-side"))
+    assert (config["near_window"], config["inside_progress"], config["target_entropy"]) == (13, 1.0, 0.0)  # tasks/metaworld_specs.py
+    assert _setting("inside_progress", task="peg-insert-side", inside_progress=0.5, near_window=2) == 0.5
+    assert _setting("near_window", task="peg-insert-side", near_window=2) == 2
+    library = flatten(resolve_config(task="peg-insert-side", task_defaults=False))
     assert (library["near_window"], library["inside_progress"], library["target_entropy"]) == (None, 0.0, None)
-    assert _setting("near_window", task="door-open") is None  # a task without its own settings
-    again = TrainConfig.from_dict(resolve_config(task="rs-lift").to_dict())
-    assert (again.reward.near.window, again.reward.inside.progress) == (5, 1.0)
+    assert _setting("near_window", task="door-open") is None  # a task without its own near window
+    assert resolve_config(task="rs-lift") == resolve_config(task="rs-lift", task_defaults=False)  # rs-lift has none of its own
+    again = TrainConfig.from_dict(resolve_config(task="peg-insert-side").to_dict())
+    assert (again.reward.near.window, again.reward.inside.progress) == (13, 1.0)
     older = {key: value for key, value in library.items() if key != "task_defaults"}  # version 1, flat
     assert TrainConfig.from_dict(older).reward.near.window is None  # a config.yaml from before task defaults ran without them
 
@@ -275,8 +276,8 @@ def test_a_task_starts_from_its_own_train_settings_and_the_user_overrides_them()
 def test_a_setting_given_keeps_its_value_even_at_the_librarys_default():
     from wayex.errors import ConfigError
 
-    given = resolve_config(task="rs-lift", inside_progress=0.0)  # rs-lift's own: 1.0
-    assert given.reward.inside is None and given.reward.near.window == 5
+    given = resolve_config(task="peg-insert-side", inside_progress=0.0)  # peg-insert-side's own: 1.0
+    assert given.reward.inside is None and given.reward.near.window == 13
     assert TrainConfig.from_dict(given.to_dict()) == given  # config.yaml holds what the run ran with
     paper = resolve_config(task="assembly", demo_starts=0.0, steps=100_000)
     assert TrainConfig.from_dict(paper.to_dict()) == paper and (paper.demo_starts, paper.steps) == (None, 100_000)

@@ -199,12 +199,10 @@ def rs_lift_spec() -> TaskSpec:
         # across the cube. Weight 0.1 on those: a 0.02 box is 0.2 rad (11 degrees) of yaw.
         feature_scale=(1.0, 1.0, 1.0, 1.0, 1.0, 0.1, 0.1, 0.1),
         placement_names=("cube_x", "cube_y", "cube_yaw"),
-        # measured on seed 0 (docs/design.md, "The robosuite tasks"): the library's settings, at SB3's entropy target or
-        # at 0, never held a success in 40k steps; a hand closed above the cube is nearest the
-        # demo's last waypoints and hovered there. The window keeps the near value to the next
-        # waypoints, and the progress term points the fingers shut inside the pre-grasp boxes;
-        # with both and the target 0: 0.8 at 60k steps (the window alone: none in 40k)
-        train_defaults={"target_entropy": 0.0, "near_window": 5, "inside_progress": 1.0},
+        # no train settings of its own: its entropy target 0, near window 5 and inside progress,
+        # which held its first successes before the curricula, slowed the recipe (docs/design.md,
+        # "A task's own train settings": seeds 0-2 at the full distribution's bar at 75k, 60k and
+        # 75k without them, 180k, 55k and 185k with them)
         description="robosuite 1.5 Lift, Panda, OSC_POSE: lift the cube above 4 cm over the table",
         goal_layout=GoalLayout(
             observation=slice(0, LIFT_GOAL.start),
