@@ -1,10 +1,9 @@
 from __future__ import annotations
 
 import numpy as np
-
-from wayex.reward import WaypointRewardConfig, WaypointRewarder
 import pytest
 
+from wayex.reward import WaypointRewardConfig, WaypointRewarder
 from wayex.training.evaluation import BoxShare, box_share, evaluate, highest_entered_waypoint
 
 
