@@ -7,10 +7,13 @@ what small layers reach. Then the env steps/s (one gradient step per env step) o
 WayEx-SAC with the reference update and with ``fast_update=True``, at batch 256 and 2048, measured
 in interleaved rounds (each algorithm in turn), so that a machine shared with other work slows all
 three alike; plus a breakdown of where a WayEx training step spends its time (update, buffer
-sample, action selection, env step, waypoint reward, buffer add). Writes ``throughput.json`` into
-``--out``.
+sample, action selection, env step, waypoint reward, buffer add). With ``--crossq-widths``, also
+WayEx on CrossQ (``wayex-crossq-W``: a [256, 256] actor and [W, W] critics, as ``--algo crossq
+--critic-net-arch W W`` trains), since CrossQ's cost on a CPU is its critic's matmuls. Writes
+``throughput.json`` into ``--out``.
 
     python benchmarks/throughput.py --steps 1500 --batch-sizes 256 2048
+    python benchmarks/throughput.py --batch-sizes 256 --crossq-widths 256 512 1024 --threads 1 --out docs/results/throughput_crossq
 
 Rates are wall-clock: on a busy machine read the ratios between the algorithms, not the absolute
 numbers, and pin ``--threads`` to the cores that are free (spinning threads on busy cores are slow).
@@ -151,10 +154,23 @@ SBX_ALGO = "sbx-sac"  # measured too where sbx (``pip install sbx-rl``, the JAX 
 COMPILED_ALGO = "wayex-fast-compiled"  # the fast update with torch.compile'd actor and critic forwards
 
 
-def algorithms(include_sbx: bool, include_compiled: bool = False) -> tuple[str, ...]:
-    """The algorithms to measure: :data:`ALGOS`, the compiled variant if asked for, and sbx's SAC
-    where asked for and installed."""
+CROSSQ_PREFIX = "wayex-crossq-"  # followed by the critics' width
+
+
+def crossq_width(algo: str) -> int | None:
+    """The critics' width of a ``wayex-crossq-W`` algorithm, None for any other.
+
+    >>> crossq_width("wayex-crossq-512"), crossq_width("wayex")
+    (512, None)
+    """
+    return int(algo[len(CROSSQ_PREFIX):]) if algo.startswith(CROSSQ_PREFIX) else None
+
+
+def algorithms(include_sbx: bool, include_compiled: bool = False, crossq_widths: tuple[int, ...] = ()) -> tuple[str, ...]:
+    """The algorithms to measure: :data:`ALGOS`, the compiled variant if asked for, WayEx on CrossQ
+    at each critic width asked for, and sbx's SAC where asked for and installed."""
     algos = (*ALGOS, COMPILED_ALGO) if include_compiled else ALGOS
+    algos = (*algos, *(f"{CROSSQ_PREFIX}{width}" for width in crossq_widths))
     if not include_sbx:
         return algos
     try:
@@ -179,7 +195,7 @@ def build(algo: str, batch: int, buffer_size: int, warmup: int, device: str) -> 
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from wayex.algorithms import WayExSAC
+    from wayex.algorithms import WayExCrossQ, WayExSAC
     from wayex.experts import record_demos
     from wayex.tasks import make_env
     from wayex.training.settings import resolve_config
@@ -194,7 +210,11 @@ def build(algo: str, batch: int, buffer_size: int, warmup: int, device: str) -> 
     if algo.startswith("wayex"):
         rewarder = build_rewarder(resolve_config(), demo)
         vec = DummyVecEnv([lambda: Monitor(WaypointRewardWrapper(env, rewarder))])
-        model = WayExSAC("MlpPolicy", vec, fast_update=algo in ("wayex-fast", COMPILED_ALGO), **kwargs)
+        width = crossq_width(algo)
+        if width is not None:
+            model = WayExCrossQ("MlpPolicy", vec, policy_kwargs={"net_arch": {"pi": [256, 256], "qf": [width, width]}}, **kwargs)
+        else:
+            model = WayExSAC("MlpPolicy", vec, fast_update=algo in ("wayex-fast", COMPILED_ALGO), **kwargs)
         if algo == COMPILED_ALGO:
             compile_forwards(model)
     elif algo == SBX_ALGO:
@@ -284,6 +304,8 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--compile", action="store_true", help="also measure the fast update with torch.compile'd networks")
     parser.add_argument("--sbx", action="store_true", help="also measure sbx's SAC (JAX; with --threads 1 XLA runs on one thread too)")
+    parser.add_argument("--crossq-widths", type=int, nargs="*", default=[],
+                        help="also measure WayEx on CrossQ with critics of each of these widths (the actor 256)")
     parser.add_argument("--out", type=Path, default=Path("docs/results"))
     args = parser.parse_args()
     if args.threads:
@@ -299,14 +321,20 @@ def main() -> None:
         shape = limits(batch, gflops, args.device)
         print(f"batch {batch:5d}: limit {limit:6.1f} updates/s at the {gflops:.0f} GFLOP/s peak ({update:.2f} GFLOP/update), "
               f"{shape['limit_shapes_updates_per_s']:6.1f} at the update's own matmul shapes", flush=True)
-        for run in measure(batch, args.steps, args.warmup, args.rounds, args.device, algorithms(args.sbx, args.compile)):
-            run.update(update_gflop=update, limit_updates_per_s=limit, fraction_of_limit=run["steps_per_s"] / limit,
-                       fraction_of_shape_limit=run["steps_per_s"] / shape["limit_shapes_updates_per_s"], **shape)
+        algos = algorithms(args.sbx, args.compile, tuple(args.crossq_widths))
+        for run in measure(batch, args.steps, args.warmup, args.rounds, args.device, algos):
+            sb3 = next((r for r in results["runs"] if r["batch_size"] == batch and r["algo"] == "sb3-sac"), run)
+            if crossq_width(run["algo"]) is None:  # the limits are those of SAC's update at [256, 256]
+                run.update(update_gflop=update, limit_updates_per_s=limit, fraction_of_limit=run["steps_per_s"] / limit,
+                           fraction_of_shape_limit=run["steps_per_s"] / shape["limit_shapes_updates_per_s"], **shape)
+                of_limits = (f" = {100 * run['fraction_of_limit']:5.1f} % of the peak limit, "
+                             f"{100 * run['fraction_of_shape_limit']:5.1f} % of the shape limit,")
+            else:
+                of_limits = ","
+            run["times_sb3_sac"] = run["steps_per_s"] / sb3["steps_per_s"]
             results["runs"].append(run)
-            sb3 = next(r for r in results["runs"] if r["batch_size"] == batch and r["algo"] == "sb3-sac")
-            print(f"batch {batch:5d} {run['algo']:10s}: {run['steps_per_s']:6.1f} steps/s (best {run['steps_per_s_best']:6.1f}) "
-                  f"= {100 * run['fraction_of_limit']:5.1f} % of the peak limit, {100 * run['fraction_of_shape_limit']:5.1f} % "
-                  f"of the shape limit, x{run['steps_per_s'] / sb3['steps_per_s']:.2f} SB3 SAC", flush=True)
+            print(f"batch {batch:5d} {run['algo']:16s}: {run['steps_per_s']:6.1f} steps/s (best {run['steps_per_s_best']:6.1f})"
+                  f"{of_limits} x{run['times_sb3_sac']:.2f} SB3 SAC", flush=True)
             if run["breakdown_ms"]:
                 print("    ms per step: " + ", ".join(f"{k} {v:.3f}" for k, v in run["breakdown_ms"].items()))
     from wayex.io import write_text_atomic

@@ -164,3 +164,20 @@ def test_the_base_table_sets_each_crossq_run_beside_the_sac_run_of_its_seed(tmp_
     assert sac[:9] == ["| 0", "SAC", "10k", "10k", "2", "5k", "1", "0.80", "83"]
     assert crossq[:9] == ["| 0", "CrossQ", "10k", "not in 10k", "-", "10k", "3", "0.40", "50"]
     assert len(tables.base_table().splitlines()) == 4
+
+
+def test_the_throughput_benchmark_measures_wayex_on_crossq_at_each_critic_width_asked_for():
+    import pytest
+    import torch as th
+
+    from wayex.algorithms import WayExCrossQ
+
+    throughput = _load("throughput")
+    assert throughput.algorithms(False, crossq_widths=(256, 1024))[-2:] == ("wayex-crossq-256", "wayex-crossq-1024")
+    assert throughput.algorithms(False) == throughput.ALGOS
+    pytest.importorskip("metaworld")
+    model, _, rewarder = throughput.build("wayex-crossq-32", batch=8, buffer_size=64, warmup=10, device="cpu")
+    assert isinstance(model, WayExCrossQ) and rewarder is not None
+    widths = {layer.out_features for layer in model.critic.modules() if isinstance(layer, th.nn.Linear)}
+    assert widths == {32, 1}
+    assert 256 in {layer.out_features for layer in model.actor.modules() if isinstance(layer, th.nn.Linear)}
