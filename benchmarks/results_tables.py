@@ -692,33 +692,41 @@ def mc_bound_table() -> str:
     return "\n".join(lines)
 
 
-BASE_HEADER = ["seed", "base", "steps run", "steps to 80 %, full distribution", "wall-clock to it, min",
+BASE_HEADER = ["task (bar)", "seed", "base", "steps run", "steps to the bar, full distribution", "wall-clock to it, min",
                "steps to 80 % at the demo", "wall-clock to it, min", "best full distribution", "env steps/s over the run",
                "files"]
 
-BASES = (("SAC", "door_open_ds05fc08_s{}"), ("CrossQ", "door_open_crossq_ds05fc08_s{}"))
-"""The bases WayEx runs on against each other on door-open (the recipe; ``--algo crossq`` for CrossQ), with their folders' pattern."""
+
+def base_folders(task: str) -> tuple[tuple[str, str], tuple[str, str]]:
+    """The folders' patterns (``{}``: the seed) of a task's WayEx runs on SAC, the recipe's
+    (:func:`recipe_folder`), and on CrossQ, the same options with ``--algo crossq``
+    (``<task>_crossq_ds05fc08...``), each with its base's name."""
+    return ("SAC", recipe_folder(task)), ("CrossQ", options_folder(task).replace("_ds05fc08", "_crossq_ds05fc08", 1))
 
 
 def base_table() -> str:
-    """WayEx on SAC against WayEx on CrossQ (``--algo crossq``, a 256-wide critic), door-open, the
-    same seeds, demos and recipe: env steps and wall-clock minutes to 80 % of the full distribution
-    and at the demo, for every seed whose CrossQ run is committed."""
+    """WayEx on SAC against WayEx on CrossQ (``--algo crossq``, a 256-wide critic), the same seeds,
+    demos and recipe: env steps and wall-clock minutes to the task's bar (:data:`HEADLINE_BARS`) on
+    the full distribution and to 80 % at the demo, for every task and seed whose CrossQ run is
+    committed."""
     lines = ["| " + " | ".join(BASE_HEADER) + " |", "|" + "---|" * len(BASE_HEADER)]
-    for seed in (0, 1, 2):
-        if not (RESULTS / BASES[1][1].format(seed) / "evaluations.csv").is_file():
-            continue
-        for base, pattern in BASES:
-            folder = pattern.format(seed)
-            rows = read_evaluations(RESULTS / folder / "evaluations.csv")
-            cells = []
-            for column in ("success_full", "success_demo"):
-                hit = first_row(rows, column, 0.8)
-                cells += [k(hit["timesteps"]), minutes(hit["wall_time"])] if hit else [f"not in {k(rows[-1]['timesteps'])}", "-"]
-            lines.append("| " + " | ".join([
-                str(seed), base, k(rows[-1]["timesteps"]), *cells, f"{max(r['success_full'] for r in rows):.2f}",
-                f"{rows[-1]['timesteps'] / rows[-1]['wall_time']:.0f}", f"[{folder}]({LINK_PREFIX}{folder}/)",
-            ]) + " |")
+    for task, bar in HEADLINE_BARS.items():
+        bases = base_folders(task)
+        for seed in (0, 1, 2):
+            if not (RESULTS / bases[1][1].format(seed) / "evaluations.csv").is_file():
+                continue
+            for base, pattern in bases:
+                folder = pattern.format(seed)
+                rows = read_evaluations(RESULTS / folder / "evaluations.csv")
+                cells = []
+                for column, level in (("success_full", bar), ("success_demo", 0.8)):
+                    hit = first_row(rows, column, level)
+                    cells += [k(hit["timesteps"]), minutes(hit["wall_time"])] if hit else [f"not in {k(rows[-1]['timesteps'])}", "-"]
+                lines.append("| " + " | ".join([
+                    f"{task} ({bar:.1f})", str(seed), base, k(rows[-1]["timesteps"]), *cells,
+                    f"{max(r['success_full'] for r in rows):.2f}", f"{rows[-1]['timesteps'] / rows[-1]['wall_time']:.0f}",
+                    f"[{folder}]({LINK_PREFIX}{folder}/)",
+                ]) + " |")
     return "\n".join(lines)
 
 

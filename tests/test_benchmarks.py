@@ -150,20 +150,23 @@ def test_a_feature_weight_replaces_only_that_features_weight():
         weights.weighted_scale((1.0, 1.0), ("x", "y"), "y", 0.0)
 
 
-def test_the_base_table_sets_each_crossq_run_beside_the_sac_run_of_its_seed(tmp_path, monkeypatch):
+def test_the_base_table_sets_each_crossq_run_beside_the_sac_run_of_its_task_and_seed(tmp_path, monkeypatch):
     tables = _load("results_tables")
     monkeypatch.setattr(tables, "RESULTS", tmp_path)
     columns = "timesteps,success_demo,success_sigma,success_full,mean_return,sigma,wall_time\n"
     runs = {"door_open_ds05fc08_s0": ["5000,0.9,0,0.5,-50,0,60", "10000,0.9,0,0.8,-20,0,120"],
             "door_open_crossq_ds05fc08_s0": ["5000,0.2,0,0.1,-50,0,100", "10000,0.8,0,0.4,-50,0,200"],
             "door_open_ds05fc08_s1": ["5000,0.9,0,0.9,-50,0,60"]}  # no CrossQ run of seed 1: no rows
-    for folder, rows in runs.items():
+    runs_lift = {"rs_lift_ds05fc08_advance_notask_s2": ["5000,0.9,0,0.6,-50,0,60"],  # its bar is 0.6
+                 "rs_lift_crossq_ds05fc08_advance_s2": ["5000,0.9,0,0.5,-50,0,60"]}
+    for folder, rows in {**runs, **runs_lift}.items():
         (tmp_path / folder).mkdir()
         (tmp_path / folder / "evaluations.csv").write_text(columns + "\n".join(rows) + "\n")
-    sac, crossq = (line.split(" | ") for line in tables.base_table().splitlines()[2:])
-    assert sac[:9] == ["| 0", "SAC", "10k", "10k", "2", "5k", "1", "0.80", "83"]
-    assert crossq[:9] == ["| 0", "CrossQ", "10k", "not in 10k", "-", "10k", "3", "0.40", "50"]
-    assert len(tables.base_table().splitlines()) == 4
+    sac, crossq, lift_sac, lift_crossq = (line.split(" | ") for line in tables.base_table().splitlines()[2:])
+    assert sac[:10] == ["| door-open (0.8)", "0", "SAC", "10k", "10k", "2", "5k", "1", "0.80", "83"]
+    assert crossq[:10] == ["| door-open (0.8)", "0", "CrossQ", "10k", "not in 10k", "-", "10k", "3", "0.40", "50"]
+    assert lift_sac[:5] == ["| rs-lift (0.6)", "2", "SAC", "5k", "5k"]
+    assert lift_crossq[:5] == ["| rs-lift (0.6)", "2", "CrossQ", "5k", "not in 5k"]
 
 
 def test_the_throughput_benchmark_measures_wayex_on_crossq_at_each_critic_width_asked_for():
