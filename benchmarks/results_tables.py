@@ -604,6 +604,11 @@ def first_row(rows: list[dict], column: str, level: float) -> dict | None:
     return next((row for row in rows if row[column] >= level), None)
 
 
+def steps_to(rows: list[dict], hit: dict | None) -> str:
+    """The steps of ``hit`` (a row of ``rows``, :func:`first_row`'s), else ``not in`` the steps ``rows`` span."""
+    return k(hit["timesteps"]) if hit else f"not in {k(rows[-1]['timesteps'])}"
+
+
 def _step_reached(rows: list[dict], column: str, level: float) -> str:
     hit = first_row(rows, column, level)
     return k(hit["timesteps"]) if hit else "not reached"
@@ -640,8 +645,8 @@ def headline_row(task: str) -> list[str]:
         hit = first_row(evaluations, "success_full", bar)
         demo = first_row(evaluations, "success_demo", 0.8)
         reached += hit is not None
-        to_bar.append(k(hit["timesteps"]) if hit else f"not in {k(evaluations[-1]['timesteps'])}")
-        to_demo.append(k(demo["timesteps"]) if demo else f"not in {k(evaluations[-1]['timesteps'])}")
+        to_bar.append(steps_to(evaluations, hit))
+        to_demo.append(steps_to(evaluations, demo))
         final.append(f"{evaluations[-1]['success_full']:.2f} ({k(evaluations[-1]['timesteps'])})")
         wall.append(minutes(hit["wall_time"]) if hit else "-")
     files = ", ".join(f"[{f}]({LINK_PREFIX}{f}/)" for f in folders)
@@ -711,17 +716,17 @@ def base_table() -> str:
     committed."""
     lines = ["| " + " | ".join(BASE_HEADER) + " |", "|" + "---|" * len(BASE_HEADER)]
     for task, bar in HEADLINE_BARS.items():
-        bases = base_folders(task)
+        sac, crossq = base_folders(task)
         for seed in (0, 1, 2):
-            if not (RESULTS / bases[1][1].format(seed) / "evaluations.csv").is_file():
+            if not (RESULTS / crossq[1].format(seed) / "evaluations.csv").is_file():
                 continue
-            for base, pattern in bases:
+            for base, pattern in (sac, crossq):
                 folder = pattern.format(seed)
                 rows = read_evaluations(RESULTS / folder / "evaluations.csv")
                 cells = []
                 for column, level in (("success_full", bar), ("success_demo", 0.8)):
                     hit = first_row(rows, column, level)
-                    cells += [k(hit["timesteps"]), minutes(hit["wall_time"])] if hit else [f"not in {k(rows[-1]['timesteps'])}", "-"]
+                    cells += [steps_to(rows, hit), minutes(hit["wall_time"]) if hit else "-"]
                 lines.append("| " + " | ".join([
                     f"{task} ({bar:.1f})", str(seed), base, k(rows[-1]["timesteps"]), *cells,
                     f"{max(r['success_full'] for r in rows):.2f}", f"{rows[-1]['timesteps'] / rows[-1]['wall_time']:.0f}",

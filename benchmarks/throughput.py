@@ -197,6 +197,7 @@ def build(algo: str, batch: int, buffer_size: int, warmup: int, device: str) -> 
 
     from wayex.algorithms import WayExCrossQ, WayExSAC
     from wayex.experts import record_demos
+    from wayex.method_building import network_architecture
     from wayex.tasks import make_env
     from wayex.training.settings import resolve_config
     from wayex.training.run import build_rewarder
@@ -212,7 +213,8 @@ def build(algo: str, batch: int, buffer_size: int, warmup: int, device: str) -> 
         vec = DummyVecEnv([lambda: Monitor(WaypointRewardWrapper(env, rewarder))])
         width = crossq_width(algo)
         if width is not None:
-            model = WayExCrossQ("MlpPolicy", vec, policy_kwargs={"net_arch": {"pi": [256, 256], "qf": [width, width]}}, **kwargs)
+            agent = resolve_config(algo="crossq", critic_net_arch=(width, width)).agent  # as `wayex train` sizes them
+            model = WayExCrossQ("MlpPolicy", vec, policy_kwargs={"net_arch": network_architecture(agent)}, **kwargs)
         else:
             model = WayExSAC("MlpPolicy", vec, fast_update=algo in ("wayex-fast", COMPILED_ALGO), **kwargs)
         if algo == COMPILED_ALGO:
@@ -323,7 +325,6 @@ def main() -> None:
               f"{shape['limit_shapes_updates_per_s']:6.1f} at the update's own matmul shapes", flush=True)
         algos = algorithms(args.sbx, args.compile, tuple(args.crossq_widths))
         for run in measure(batch, args.steps, args.warmup, args.rounds, args.device, algos):
-            sb3 = next((r for r in results["runs"] if r["batch_size"] == batch and r["algo"] == "sb3-sac"), run)
             if crossq_width(run["algo"]) is None:  # the limits are those of SAC's update at [256, 256]
                 run.update(update_gflop=update, limit_updates_per_s=limit, fraction_of_limit=run["steps_per_s"] / limit,
                            fraction_of_shape_limit=run["steps_per_s"] / shape["limit_shapes_updates_per_s"], **shape)
@@ -331,8 +332,9 @@ def main() -> None:
                              f"{100 * run['fraction_of_shape_limit']:5.1f} % of the shape limit,")
             else:
                 of_limits = ","
-            run["times_sb3_sac"] = run["steps_per_s"] / sb3["steps_per_s"]
             results["runs"].append(run)
+            sb3 = next(r for r in results["runs"] if r["batch_size"] == batch and r["algo"] == "sb3-sac")
+            run["times_sb3_sac"] = run["steps_per_s"] / sb3["steps_per_s"]
             print(f"batch {batch:5d} {run['algo']:16s}: {run['steps_per_s']:6.1f} steps/s (best {run['steps_per_s_best']:6.1f})"
                   f"{of_limits} x{run['times_sb3_sac']:.2f} SB3 SAC", flush=True)
             if run["breakdown_ms"]:
